@@ -1,0 +1,38 @@
+"""Check that a bundle on onnxruntime reproduces the torch model it was exported from."""
+
+from __future__ import annotations
+
+import numpy as np
+from uad_lite.bundle import Bundle
+from uad_lite.image import load_image
+from uad_lite.nn.model import TorchAffordanceModel
+from uad_lite.runtime import Model
+
+PARITY_INSTRUCTIONS = (
+    "handle of the cup -- region to grasp and lift",
+    "rim of the cup -- region to drink from",
+    "head of the cat -- region to pet",
+)
+
+
+def check_parity(model: TorchAffordanceModel, bundle: Bundle, images, instructions=PARITY_INSTRUCTIONS) -> dict:
+    """Max abs differences between torch and the bundle: features, text embeddings, and final maps.
+
+    Both sides get the same instruction embeddings (from the torch side's encoder); the bundle's own
+    text encoder is compared separately, when it is an ONNX graph.
+    """
+    runtime = Model(bundle)
+    texts = list(instructions)
+    embeddings = np.asarray(model.text_encoder.encode(texts), np.float32)
+    report = {"images": [], "instructions": texts, "max_abs_features": 0.0, "max_abs_map": 0.0}
+    if bundle.manifest["text_encoder"]["kind"] == "onnx":
+        report["max_abs_text"] = float(np.abs(runtime.text_encoder.encode(texts) - embeddings).max())
+    for image in images:
+        rgb = load_image(image)
+        feats = runtime.features(rgb)
+        report["max_abs_features"] = max(report["max_abs_features"],
+                                         float(np.abs(feats.features - model.features(rgb).numpy()).max()))
+        diff = runtime.maps_from_embeddings(feats, embeddings) - model.maps_from_embeddings(rgb, embeddings)
+        report["max_abs_map"] = max(report["max_abs_map"], float(np.abs(diff).max()))
+        report["images"].append(getattr(image, "name", str(image)))
+    return report

@@ -1,0 +1,168 @@
+"""The ``uad-lite`` command line.
+
+Each part of the system adds its own subcommands through a module with ``add_parser(subparsers)``
+(listed in `COMMANDS`); those modules import their heavy dependencies only when a command runs.
+Any :class:`~uad_lite.errors.UADError` ends the program with a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+from .errors import UADError
+
+# Modules that add subcommands; each is imported when the parser is built, so keep them light.
+COMMANDS = (
+    "uad_lite.cli",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2, no usage dump
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def add_parser(sub) -> None:
+    q = sub.add_parser("query", help="affordance map of one instruction on one image")
+    q.add_argument("image", help="image file")
+    q.add_argument("instruction", help='e.g. "handle of the mug -- region to grasp and lift"')
+    q.add_argument("--out", type=Path, help="write the heat overlay here (PNG/JPEG)")
+    q.add_argument("--npy", type=Path, help="write the H x W float32 map here (.npy)")
+    q.add_argument("--bundle", type=Path, help="bundle folder (default: the default bundle)")
+    q.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q.set_defaults(func=_query)
+
+    b = sub.add_parser("bundle", help="build, inspect or verify model bundles")
+    bsub = b.add_subparsers(dest="bundle_command", required=True, parser_class=_Parser)
+    build = bsub.add_parser("build", help="export a checkpoint to a bundle (needs the export extra)")
+    build.add_argument("--checkpoint", type=Path, help="training checkpoint or head folder (default: the shipped head)")
+    build.add_argument("--out", type=Path, help="bundle folder (default: the default bundle location)")
+    build.add_argument("--name", help="bundle name recorded in the manifest")
+    build.add_argument("--force", action="store_true", help="replace an existing bundle")
+    build.add_argument("--if-missing", action="store_true", help="do nothing if a valid bundle is already there")
+    build.set_defaults(func=_bundle_build)
+    info = bsub.add_parser("info", help="print a bundle's manifest summary")
+    info.add_argument("bundle", nargs="?", type=Path)
+    info.add_argument("--json", action="store_true", help="print the whole manifest")
+    info.set_defaults(func=_bundle_info)
+    verify = bsub.add_parser("verify", help="check every file of a bundle against its sha256")
+    verify.add_argument("bundle", nargs="?", type=Path)
+    verify.set_defaults(func=_bundle_verify)
+
+
+def _query(args) -> int:
+    from .runtime import Affordance, load
+
+    if args.threads is not None and args.threads < 1:
+        raise UADError(f"--threads must be at least 1, got {args.threads}")
+    model = load(args.bundle, num_threads=args.threads)
+    result = Affordance(args.image, model=model).query(args.instruction)
+    if args.out:
+        result.save(args.out)
+    if args.npy:
+        import numpy as np
+
+        np.save(args.npy, result.array)
+    x, y = result.peak()
+    summary = {"image": str(args.image), "instruction": result.instruction, "size": list(result.shape[::-1]),
+               "peak": [x, y], "max": round(float(result.array.max()), 4),
+               "mean": round(float(result.array.mean()), 4),
+               "out": str(args.out) if args.out else None, "npy": str(args.npy) if args.npy else None}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"peak at (x={x}, y={y}), max {summary['max']}, mean {summary['mean']}"
+              + (f"; overlay written to {args.out}" if args.out else ""))
+    return 0
+
+
+def _bundle_build(args) -> int:
+    from .bundle import Bundle, default_bundle_path
+
+    out = args.out or default_bundle_path()
+    if args.if_missing:
+        try:
+            Bundle.open(out).verify()
+        except UADError:
+            pass
+        else:
+            print(f"bundle already present and valid at {out}")
+            return 0
+    try:
+        from uad_lite.export.bundle import DEFAULT_CHECKPOINT, build_bundle
+    except ImportError as e:
+        raise UADError(f"building a bundle needs the export extra (pip install 'uad-lite[export]'): {e}") from None
+    kwargs = {"name": args.name} if args.name else {}
+    build_bundle(args.checkpoint or DEFAULT_CHECKPOINT, out, force=args.force or args.if_missing, **kwargs)
+    return 0
+
+
+def _bundle_info(args) -> int:
+    from .bundle import Bundle
+
+    bundle = Bundle.open(args.bundle)
+    m = bundle.manifest
+    if args.json:
+        print(json.dumps(m, indent=2))
+        return 0
+    head = m["head"].get("provenance", {})
+    parity = m.get("parity", {})
+    lines = [
+        f"bundle      {bundle.name} at {bundle.path}",
+        f"created     {m.get('created')} by uad-lite {m.get('uad_lite_version')}",
+        f"backbone    {m['backbone']['name']} ({m['backbone'].get('provenance', {}).get('source')}, "
+        f"{m['backbone'].get('provenance', {}).get('licence')})",
+        f"text        {m['text_encoder'].get('name') or m['text_encoder'].get('model')} "
+        f"({m['text_encoder']['kind']}, {m['text_encoder']['dim']}-d)",
+        f"head        {head.get('summary', 'no training summary')}",
+        f"preprocess  x{m['preprocess']['upsample']:g}, longest side <= {m['preprocess']['max_side']} px",
+        f"parity      max abs map difference to torch {parity.get('max_abs_map', float('nan')):.1e}",
+        f"files       {len(m['files'])}, {sum(f['bytes'] for f in m['files'].values()) / 1e6:.1f} MB",
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+def _bundle_verify(args) -> int:
+    from .bundle import Bundle
+
+    bundle = Bundle.open(args.bundle)
+    bundle.verify()
+    print(f"ok: {len(bundle.manifest['files'])} files of {bundle.path} match their sha256")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="uad-lite", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMANDS:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UADError as e:
+        print(f"uad-lite: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("uad-lite: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

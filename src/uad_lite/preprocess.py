@@ -1,0 +1,65 @@
+"""Image preprocessing shared by the runtime and the torch model, so both see identical pixels."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from PIL import Image
+
+from .errors import ConfigError
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+@dataclass(frozen=True)
+class Preprocess:
+    """The authors' preprocessing with a cap on the longest side.
+
+    The image is scaled by `upsample` (2, as released), but never so far that its longest side exceeds
+    `max_side` pixels (``None`` means no cap); each side is then rounded to a multiple of `patch_size`,
+    resized with Pillow's bicubic filter, and normalised with the ImageNet mean and std.
+    """
+
+    upsample: float = 2.0
+    max_side: int | None = 448
+    patch_size: int = 14
+    mean: tuple[float, float, float] = IMAGENET_MEAN
+    std: tuple[float, float, float] = IMAGENET_STD
+
+    def __post_init__(self):
+        if self.upsample <= 0:
+            raise ConfigError(f"upsample must be positive, got {self.upsample}")
+        if self.max_side is not None and self.max_side < self.patch_size:
+            raise ConfigError(f"max_side must be at least the patch size {self.patch_size}, got {self.max_side}")
+
+    def grid(self, height: int, width: int) -> tuple[int, int]:
+        """Patch grid (rows, columns) that an image of this size is resized to."""
+        scale = self.upsample
+        if self.max_side is not None and max(height, width) * scale > self.max_side:
+            scale = self.max_side / max(height, width)
+        limit = None if self.max_side is None else self.max_side // self.patch_size
+        rows, cols = (max(1, round(n * scale / self.patch_size)) for n in (height, width))
+        if limit is not None:
+            rows, cols = min(rows, limit), min(cols, limit)
+        return rows, cols
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        """H x W x 3 uint8 RGB -> 1 x 3 x H' x W' float32 network input."""
+        rows, cols = self.grid(*rgb.shape[:2])
+        size = (cols * self.patch_size, rows * self.patch_size)
+        resized = np.asarray(Image.fromarray(rgb).resize(size, Image.BICUBIC), dtype=np.float32)
+        x = (resized / 255.0 - np.asarray(self.mean, np.float32)) / np.asarray(self.std, np.float32)
+        return np.ascontiguousarray(x.transpose(2, 0, 1)[None], dtype=np.float32)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Preprocess":
+        d = dict(d)
+        for key in ("mean", "std"):
+            if key in d:
+                d[key] = tuple(d[key])
+        return cls(**d)

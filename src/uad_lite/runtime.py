@@ -1,0 +1,194 @@
+"""The ONNX runtime: load a bundle once, compute image features once per image, answer queries cheaply."""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence, overload
+
+import numpy as np
+from PIL import Image
+
+from . import posembed
+from .bundle import Bundle
+from .errors import ConfigError
+from .image import ImageLike, load_image
+from .maps import AffordanceMap
+from .preprocess import Preprocess
+from .text import check_instruction, check_instructions, text_encoder_from_manifest
+
+TEXT_CACHE_SIZE = 4096
+
+
+def default_num_threads() -> int:
+    """``$UAD_LITE_NUM_THREADS``, else the number of CPUs this process may run on."""
+    env = os.environ.get("UAD_LITE_NUM_THREADS")
+    if env:
+        try:
+            n = int(env)
+        except ValueError:
+            raise ConfigError(f"UAD_LITE_NUM_THREADS must be an integer, got {env!r}") from None
+        if n < 1:
+            raise ConfigError(f"UAD_LITE_NUM_THREADS must be at least 1, got {n}")
+        return n
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (np.tanh(0.5 * x) + 1.0)  # overflow-free form of 1 / (1 + exp(-x))
+
+
+def upsample_bilinear(grid: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Bilinear resize of a float map to (height, width), like torch's ``align_corners=False``."""
+    resized = Image.fromarray(np.ascontiguousarray(grid, np.float32), mode="F").resize((width, height), Image.BILINEAR)
+    return np.asarray(resized, np.float32)
+
+
+@dataclass
+class ImageFeatures:
+    """What the backbone computed for one image: reused by every query on it."""
+
+    image: np.ndarray      # H x W x 3 uint8, the input as given
+    features: np.ndarray   # 1 x C x rows x cols, DINOv2 patch tokens after the final norm
+    stem: np.ndarray       # 1 x F x rows x cols, the head's first convolution (text-independent)
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        return self.features.shape[2], self.features.shape[3]
+
+
+class Model:
+    """A loaded bundle: the backbone, the two halves of the FiLM head and the text encoder on onnxruntime.
+
+    Use :func:`uad_lite.load` to get one; it is thread-safe and meant to be shared.
+    """
+
+    def __init__(self, bundle: Bundle, num_threads: int | None = None):
+        import onnxruntime as ort
+
+        self.bundle = bundle
+        manifest = bundle.manifest
+        self.num_threads = num_threads or default_num_threads()
+        self.preprocess = Preprocess.from_dict(manifest["preprocess"])
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = self.num_threads
+        options.inter_op_num_threads = 1
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        # Sessions are called in turn (backbone, head, text): spinning threads would steal each other's cores.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+
+        def session(path: Path):
+            return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+        backbone = manifest["backbone"]
+        self._backbone = session(bundle.file(backbone["file"]))
+        self._pos_table = np.load(bundle.file(backbone["pos_embed"]))
+        self._pos_mode = backbone["pos_interpolation"]
+        head = manifest["head"]
+        self._stem = session(bundle.file(head["stem"]))
+        self._query = session(bundle.file(head["query"]))
+        self.text_encoder = text_encoder_from_manifest(bundle, session)
+        self._pos_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._text_cache: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __repr__(self) -> str:
+        return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads})"
+
+    def _positions(self, rows: int, cols: int) -> np.ndarray:
+        with self._lock:
+            pos = self._pos_cache.get((rows, cols))
+        if pos is None:
+            pos = np.ascontiguousarray(posembed.interpolate(self._pos_table, rows, cols, self._pos_mode), np.float32)
+            with self._lock:
+                self._pos_cache[(rows, cols)] = pos
+        return pos
+
+    def features(self, image: ImageLike) -> ImageFeatures:
+        """Run the backbone and the head's text-independent first layer on an image."""
+        rgb = load_image(image)
+        x = self.preprocess(rgb)
+        rows, cols = x.shape[2] // self.preprocess.patch_size, x.shape[3] // self.preprocess.patch_size
+        (feats,) = self._backbone.run(None, {"pixel_values": x, "pos_embed": self._positions(rows, cols)})
+        (stem,) = self._stem.run(None, {"features": feats})
+        return ImageFeatures(rgb, feats, stem)
+
+    def embed(self, texts: Sequence[str]) -> np.ndarray:
+        """(N, D) embeddings of instructions, each string encoded once per process (LRU cache)."""
+        with self._lock:
+            missing = list(dict.fromkeys(t for t in texts if t not in self._text_cache))
+        if missing:
+            vectors = self.text_encoder.encode(missing)
+            with self._lock:
+                for text, vec in zip(missing, vectors):
+                    self._text_cache[text] = vec
+                while len(self._text_cache) > TEXT_CACHE_SIZE:
+                    self._text_cache.popitem(last=False)
+        with self._lock:
+            for t in texts:
+                self._text_cache.move_to_end(t)
+            return np.stack([self._text_cache[t] for t in texts])
+
+    def logits(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
+        """(N, rows, cols) patch-level logits for N instruction embeddings."""
+        (out,) = self._query.run(None, {"stem": feats.stem, "text": np.ascontiguousarray(embeddings, np.float32)})
+        return out[:, 0]
+
+    def maps(self, feats: ImageFeatures, texts: Sequence[str]) -> np.ndarray:
+        """(N, H, W) affordance in [0, 1] at the input image's resolution."""
+        return self.maps_from_embeddings(feats, self.embed(texts))
+
+    def maps_from_embeddings(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
+        h, w = feats.image.shape[:2]
+        return np.stack([upsample_bilinear(sigmoid(g), h, w) for g in self.logits(feats, embeddings)])
+
+    def affordance(self, image: ImageLike) -> "Affordance":
+        """Set an image (runs the backbone once) and return an object to query it."""
+        return Affordance(image, model=self)
+
+
+_MODELS: dict[tuple[str, int | None], Model] = {}
+_MODELS_LOCK = threading.Lock()
+
+
+def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None) -> Model:
+    """Load a bundle folder (the default bundle when None) once per process and return the shared model."""
+    opened = Bundle.open(bundle)
+    key = (str(opened.path.resolve()), num_threads)
+    with _MODELS_LOCK:
+        if key not in _MODELS:
+            _MODELS[key] = Model(opened, num_threads=num_threads)
+        return _MODELS[key]
+
+
+class Affordance:
+    """An image ready for queries: ``Affordance(img).query("handle of the mug -- region to grasp")``.
+
+    The backbone runs once, here; each :meth:`query` runs only the text encoder (cached per string) and
+    the head. `image` is a path, a PIL image or an H x W x 3 uint8 array; `model` defaults to the
+    default bundle loaded by :func:`load`.
+    """
+
+    def __init__(self, image: ImageLike, model: Model | None = None):
+        self.model = model or load()
+        self.features = self.model.features(image)
+
+    @property
+    def image(self) -> np.ndarray:
+        return self.features.image
+
+    @overload
+    def query(self, instruction: str) -> AffordanceMap: ...
+
+    @overload
+    def query(self, instruction: list[str]) -> list[AffordanceMap]: ...
+
+    def query(self, instruction):
+        """Affordance map(s) for one instruction (a string) or several (a list, answered in one pass)."""
+        single = isinstance(instruction, str)
+        texts = [check_instruction(instruction)] if single else check_instructions(instruction)
+        maps = [AffordanceMap(m, self.image, t) for m, t in zip(self.model.maps(self.features, texts), texts)]
+        return maps[0] if single else maps

@@ -1,0 +1,106 @@
+"""Text encoders the runtime uses to embed instructions: a bundled ONNX sentence encoder, or OpenAI's API."""
+
+from __future__ import annotations
+
+import os
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from .errors import BundleError, ConfigError, InstructionError, ProviderError
+
+
+def check_instruction(text) -> str:
+    """Return `text` stripped, or raise :class:`InstructionError` unless it is a non-empty string."""
+    if not isinstance(text, str):
+        raise InstructionError(f"an instruction must be a string, got {type(text).__name__}")
+    stripped = text.strip()
+    if not stripped:
+        raise InstructionError("the instruction is empty or whitespace only")
+    return stripped
+
+
+class TextEncoder(Protocol):
+    dim: int
+
+    def encode(self, texts: Sequence[str]) -> np.ndarray:
+        """(len(texts), dim) float32 embeddings."""
+
+
+class OnnxTextEncoder:
+    """A sentence encoder exported to ONNX (token ids -> pooled, L2-normalised embedding) + its tokenizer."""
+
+    def __init__(self, session, tokenizer_path: os.PathLike, dim: int, max_length: int):
+        from tokenizers import Tokenizer
+
+        self.session = session
+        self.dim = dim
+        self.tokenizer = Tokenizer.from_file(str(tokenizer_path))
+        self.tokenizer.enable_truncation(max_length=max_length)
+        self.tokenizer.enable_padding(pad_id=self.tokenizer.token_to_id("[PAD]") or 0)
+
+    def encode(self, texts: Sequence[str]) -> np.ndarray:
+        batch = self.tokenizer.encode_batch(list(texts))
+        ids = np.asarray([e.ids for e in batch], np.int64)
+        mask = np.asarray([e.attention_mask for e in batch], np.int64)
+        (emb,) = self.session.run(None, {"input_ids": ids, "attention_mask": mask})
+        return emb.astype(np.float32, copy=False)
+
+
+class OpenAIEmbeddings:
+    """OpenAI's embeddings endpoint (or any server speaking its wire format), as the paper used.
+
+    The key comes from `api_key` or ``$OPENAI_API_KEY``; `base_url` from the argument or
+    ``$OPENAI_BASE_URL`` (default ``https://api.openai.com/v1``).
+    """
+
+    def __init__(self, model: str = "text-embedding-3-large", dimensions: int | None = 1024,
+                 base_url: str | None = None, api_key: str | None = None, timeout: float = 30.0,
+                 retries: int = 4, backoff: float = 1.0):
+        self.model = model
+        self.dimensions = dimensions
+        self.dim = dimensions or 3072
+        self.base_url = (base_url or os.environ.get("OPENAI_BASE_URL") or "https://api.openai.com/v1").rstrip("/")
+        self.api_key = api_key if api_key is not None else os.environ.get("OPENAI_API_KEY")
+        self.timeout, self.retries, self.backoff = timeout, retries, backoff
+
+    def encode(self, texts: Sequence[str]) -> np.ndarray:
+        from .http import post_json
+
+        if not self.api_key:
+            raise ConfigError("OpenAI embeddings need an API key: set OPENAI_API_KEY")
+        payload = {"model": self.model, "input": list(texts), "encoding_format": "float"}
+        if self.dimensions:
+            payload["dimensions"] = self.dimensions
+        body = post_json(f"{self.base_url}/embeddings", payload,
+                         headers={"Authorization": f"Bearer {self.api_key}"}, timeout=self.timeout,
+                         retries=self.retries, backoff=self.backoff, service="OpenAI embeddings")
+        try:
+            rows = sorted(body["data"], key=lambda r: r["index"])
+            emb = np.asarray([r["embedding"] for r in rows], np.float32)
+        except (KeyError, TypeError, ValueError) as e:
+            raise ProviderError(f"OpenAI embeddings answer is malformed: {e!r}") from None
+        if emb.shape != (len(texts), self.dim):
+            raise ProviderError(f"OpenAI embeddings answer has shape {emb.shape}, expected {(len(texts), self.dim)}")
+        return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
+
+
+def text_encoder_from_manifest(bundle, make_session) -> TextEncoder:
+    """Build the text encoder a bundle's manifest names; `make_session(path)` opens an ONNX session."""
+    spec = bundle.manifest["text_encoder"]
+    kind = spec.get("kind")
+    if kind == "onnx":
+        return OnnxTextEncoder(make_session(bundle.file(spec["file"])), bundle.file(spec["tokenizer"]),
+                               dim=spec["dim"], max_length=spec.get("max_length", 256))
+    if kind == "openai":
+        return OpenAIEmbeddings(model=spec["model"], dimensions=spec.get("dimensions"), base_url=spec.get("base_url"))
+    raise BundleError(f"bundle {bundle.path} names an unknown text encoder kind {kind!r}")
+
+
+def check_instructions(texts) -> list[str]:
+    """Validate a list of instructions (see :func:`check_instruction`)."""
+    if isinstance(texts, str) or not isinstance(texts, (list, tuple)):
+        raise InstructionError(f"expected a string or a list of strings, got {type(texts).__name__}")
+    if not texts:
+        raise InstructionError("the list of instructions is empty")
+    return [check_instruction(t) for t in texts]
