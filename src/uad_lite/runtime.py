@@ -107,11 +107,15 @@ class Model:
                 self._pos_cache[(rows, cols)] = pos
         return pos
 
-    def features(self, image: ImageLike) -> ImageFeatures:
-        """Run the backbone and the head's text-independent first layer on an image."""
+    def features(self, image: ImageLike, preprocess: Preprocess | None = None) -> ImageFeatures:
+        """Run the backbone and the head's text-independent first layer on an image.
+
+        `preprocess` overrides the bundle's (e.g. a larger `max_side` for finer features).
+        """
         rgb = load_image(image)
-        x = self.preprocess(rgb)
-        rows, cols = x.shape[2] // self.preprocess.patch_size, x.shape[3] // self.preprocess.patch_size
+        preprocess = preprocess or self.preprocess
+        x = preprocess(rgb)
+        rows, cols = x.shape[2] // preprocess.patch_size, x.shape[3] // preprocess.patch_size
         (feats,) = self._backbone.run(None, {"pixel_values": x, "pos_embed": self._positions(rows, cols)})
         (stem,) = self._stem.run(None, {"features": feats})
         return ImageFeatures(rgb, feats, stem)
