@@ -1,0 +1,130 @@
+"""The public runtime API: Affordance(img).query(text) on a tiny bundle."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import uad_lite
+from uad_lite.assets import COFFEE
+from uad_lite.errors import ConfigError, ImageError, InstructionError
+
+
+@pytest.fixture
+def model(tiny_bundle):
+    return uad_lite.load(tiny_bundle.path)
+
+
+def test_query_returns_a_map_at_input_resolution(model):
+    a = uad_lite.Affordance(COFFEE, model=model)
+    m = a.query("handle of the cup -- region to grasp and lift")
+    assert m.array.dtype == np.float32 and m.array.shape == (400, 600)
+    assert 0.0 <= m.array.min() <= m.array.max() <= 1.0
+    x, y = m.peak()
+    assert m.array[y, x] == m.array.max()
+    assert m.mask(0.5).dtype == bool and m.mask(0.5).sum() == (m.array >= 0.5).sum()
+    overlay = m.overlay()
+    assert isinstance(overlay, Image.Image) and overlay.size == (600, 400) and overlay.mode == "RGB"
+
+
+def test_list_in_list_out_and_same_maps_as_single_queries(model):
+    a = model.affordance(COFFEE)
+    texts = ["rim of the cup -- region to drink from", "handle of the cup -- region to grasp"]
+    maps = a.query(texts)
+    assert isinstance(maps, list) and [m.instruction for m in maps] == texts
+    for m, t in zip(maps, texts):
+        np.testing.assert_allclose(m.array, a.query(t).array, atol=1e-6)
+    assert not np.allclose(maps[0].array, maps[1].array)  # the instruction changes the map
+
+
+def test_backbone_runs_once_per_image_and_text_once_per_string(model, monkeypatch):
+    calls = {"backbone": 0, "texts": []}
+    backbone_run, encode = model._backbone.run, model.text_encoder.encode
+
+    def counting_run(*args, **kwargs):
+        calls["backbone"] += 1
+        return backbone_run(*args, **kwargs)
+
+    def counting_encode(texts):
+        calls["texts"].extend(texts)
+        return encode(texts)
+
+    monkeypatch.setattr(model._backbone, "run", counting_run)
+    monkeypatch.setattr(model.text_encoder, "encode", counting_encode)
+    a = model.affordance(np.zeros((20, 30, 3), np.uint8))
+    for _ in range(3):
+        a.query(["a never seen instruction", "another new one"])
+    a.query("a never seen instruction")
+    assert calls["backbone"] == 1
+    assert calls["texts"] == ["a never seen instruction", "another new one"]
+
+
+def test_inputs_path_pil_array_agree(model):
+    rgb = np.asarray(Image.open(COFFEE).convert("RGB"))
+    arrays = [model.affordance(src).query("spoon").array for src in (COFFEE, str(COFFEE), Image.open(COFFEE), rgb)]
+    for arr in arrays[1:]:
+        np.testing.assert_array_equal(arr, arrays[0])
+
+
+def test_save_writes_the_overlay(model, tmp_path):
+    m = model.affordance(COFFEE).query("saucer")
+    m.save(tmp_path / "o.png")
+    np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "o.png")), np.asarray(m.overlay()))
+
+
+@pytest.mark.parametrize("bad", ["", "  ", None, 7, [], ["ok", ""], ["ok", 3], ("tuple", None)])
+def test_bad_instructions(model, bad):
+    a = model.affordance(np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(InstructionError):
+        a.query(bad)
+
+
+def test_bad_images(model, tmp_path):
+    with pytest.raises(ImageError):
+        model.affordance(tmp_path / "nope.png")
+    with pytest.raises(ImageError):
+        model.affordance(np.zeros((8, 8), np.float64) + 3)
+
+
+def test_huge_image_is_capped(model):
+    feats = model.features(np.zeros((3000, 4000, 3), np.uint8))
+    assert feats.grid == (12, 16)  # the tiny bundle caps the longest side at 224 px
+    assert model.maps(feats, ["x"]).shape == (1, 3000, 4000)
+
+
+def test_load_shares_one_model_per_bundle(tiny_bundle):
+    assert uad_lite.load(tiny_bundle.path) is uad_lite.load(tiny_bundle.path)
+    assert uad_lite.load(tiny_bundle.path, num_threads=1).num_threads == 1
+
+
+def test_default_model_comes_from_the_environment(tiny_bundle, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_BUNDLE", str(tiny_bundle.path))
+    assert uad_lite.Affordance(COFFEE).model is uad_lite.load(tiny_bundle.path)
+
+
+def test_thread_setting(monkeypatch):
+    from uad_lite.runtime import default_num_threads
+
+    monkeypatch.setenv("UAD_LITE_NUM_THREADS", "3")
+    assert default_num_threads() == 3
+    for bad in ("zero", "0"):
+        monkeypatch.setenv("UAD_LITE_NUM_THREADS", bad)
+        with pytest.raises(ConfigError):
+            default_num_threads()
+
+
+def test_runtime_never_imports_torch(tiny_bundle):
+    script = textwrap.dedent(f"""
+        import sys
+        import uad_lite
+        from uad_lite.assets import COFFEE
+        m = uad_lite.Affordance(COFFEE, model=uad_lite.load({str(tiny_bundle.path)!r})).query("handle")
+        m.overlay(); m.peak(); m.mask()
+        heavy = [name for name in ("torch", "transformers", "onnx", "cv2") if name in sys.modules]
+        assert not heavy, heavy
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
