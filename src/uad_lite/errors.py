@@ -34,3 +34,11 @@ class ProviderError(UADError):
 
 class ConfigError(UADError, ValueError):
     """An option or configuration value is invalid."""
+
+
+class DatasetError(UADError):
+    """An evaluation dataset is missing, malformed, or names files that are not there."""
+
+
+class MetricError(UADError, ValueError):
+    """A metric is undefined for its inputs (shape mismatch, NaN, an empty mask, a constant ground truth)."""
