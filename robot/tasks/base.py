@@ -1,0 +1,67 @@
+"""What a task is: its scene per setting, the random layout, the per-step instructions, success and expert."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Iterator
+
+import numpy as np
+
+from .. import SETTINGS
+from ..cameras import CameraSpec
+from ..controller import Workspace
+from ..objects import SceneObject
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..env import PandaTaskEnv
+
+
+
+@dataclass(frozen=True)
+class Step:
+    """One keyframe step: its language instruction and the object part it is about (`object/part`)."""
+
+    instruction: str
+    part: str
+
+
+@dataclass
+class Scene:
+    """The objects of one setting, keyed by role ("vessel", "target", ...), and the steps to do."""
+
+    objects: dict[str, SceneObject]
+    steps: list[Step]
+
+
+@dataclass
+class Success:
+    """Outcome of a success check and the quantities it was decided on."""
+
+    success: bool
+    details: dict
+
+
+class Task:
+    """Base class of the three tasks; subclasses fill in the scene, layout, success check and expert."""
+
+    name: str = ""
+    settings: tuple[str, ...] = SETTINGS
+    cameras: tuple[CameraSpec, ...] = ()
+    workspace: Workspace = Workspace()
+    max_keyframes: int = 10
+
+    def build(self, spec, setting: str) -> Scene:
+        """Add this setting's objects to `spec`; return them with the steps."""
+        raise NotImplementedError
+
+    def randomize(self, env: "PandaTaskEnv", rng: np.random.Generator) -> dict:
+        """Place the objects at a random layout (sets qpos / body poses); returns the layout drawn."""
+        raise NotImplementedError
+
+    def check(self, env: "PandaTaskEnv") -> Success:
+        """Is the task done, judged from the simulator state?"""
+        raise NotImplementedError
+
+    def expert(self, env: "PandaTaskEnv") -> Iterator[np.ndarray]:
+        """Scripted keyframe actions, computed from the simulator state before each one."""
+        raise NotImplementedError

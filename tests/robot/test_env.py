@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from uad_lite.errors import ConfigError
+from uad_lite.robot import make
+from uad_lite.robot.cameras import project
+
+
+def test_reset_is_deterministic_by_seed(pour_env):
+    obs_a, info_a = pour_env.reset(seed=3)
+    qpos_a = pour_env.data.qpos.copy()
+    obs_b, info_b = pour_env.reset(seed=3)
+    assert info_a["layout"] == info_b["layout"]
+    assert np.array_equal(qpos_a, pour_env.data.qpos)
+    assert np.array_equal(obs_a["proprio"], obs_b["proprio"])
+    _, info_c = pour_env.reset(seed=4)
+    assert info_c["layout"] != info_a["layout"]
+
+
+def test_settings_draw_different_layouts_for_the_same_seed():
+    train = make("pour", "train", camera_size=None)
+    pose_ = make("pour", "pose", camera_size=None)
+    assert train.reset(seed=0)[1]["layout"] != pose_.reset(seed=0)[1]["layout"]
+
+
+def test_observation_matches_spaces(insert_cam_env):
+    env = insert_cam_env
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert set(obs["cameras"]) == {"front", "left", "right"}
+    view = obs["cameras"]["front"]
+    assert view["rgb"].shape == (32, 40, 3) and view["rgb"].dtype == np.uint8
+    assert view["depth"].shape == (32, 40) and view["xyz"].shape == (32, 40, 3)
+    assert obs["proprio"].shape == (9,)
+    assert obs["instruction"] == info["instruction"] == "reach for the marker"
+    assert obs["step"] == 0
+    assert any(v["part_mask"].any() for v in obs["cameras"].values())  # the marker is in view
+    assert env.action_space.contains(env.action_space.sample())
+
+
+def test_point_cloud_is_consistent_with_the_cameras(insert_cam_env):
+    env = insert_cam_env
+    obs, _ = env.reset(seed=0)
+    info = env.camera_info()
+    for name, view in obs["cameras"].items():
+        K, T = info[name]["intrinsics"], info[name]["extrinsics"]
+        v, u = 20, 13
+        uv = project(view["xyz"][v, u][None], K, T)[0]
+        assert np.allclose(uv, [u + 0.5, v + 0.5], atol=1e-3)
+        seen = view["xyz"][view["depth"] > 0]
+        assert len(seen) > 0.5 * view["depth"].size
+        assert seen[:, 2].min() > -0.003  # nothing is seen below the table top (z = 0)
+        assert np.all(view["xyz"][view["depth"] == 0] == 0)
+    # the marker's mask pixels are where the marker is
+    marker = env.pose("marker")[:3, 3]
+    seen = [obs["cameras"][n]["xyz"][m] for n, m in env.part_masks().items() if m.any()]
+    assert seen
+    for xyz in seen:
+        assert np.linalg.norm(xyz.mean(0)[:2] - marker[:2]) < 0.05
+
+
+def test_bad_action_and_names_raise_typed_errors(pour_env):
+    pour_env.reset(seed=0)
+    with pytest.raises(ConfigError):
+        pour_env.step([0.0, 1.0])
+    with pytest.raises(ConfigError):
+        pour_env.step([np.nan] * 7)
+    with pytest.raises(ConfigError):
+        make("stack", "train")
+    with pytest.raises(ConfigError):
+        make("open", "instruction")
+
+
+def test_gymnasium_checker_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    env = make("open", "train", camera_size=(16, 16))
+    check_env(env, skip_render_check=True)
