@@ -18,6 +18,10 @@ from .errors import UADError
 # Modules that add subcommands; each is imported when the parser is built, so keep them light.
 COMMANDS = (
     "uad_lite.cli",
+    "uad_lite.robot.cli",
+    "uad_lite.evaluation.cli",
+    "uad_lite.annotate.cli",
+    "uad_lite.train.cli",
 )
 
 

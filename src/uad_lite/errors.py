@@ -42,3 +42,7 @@ class DatasetError(UADError):
 
 class MetricError(UADError, ValueError):
     """A metric is undefined for its inputs (shape mismatch, NaN, an empty mask, a constant ground truth)."""
+
+
+class AssetError(UADError):
+    """A 3D asset's model or meshes cannot be loaded, or it has nothing visible to render."""

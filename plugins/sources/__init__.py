@@ -1,0 +1,21 @@
+"""The built-in asset sources (registry packages, a local object_sim clone, your own folder)."""
+
+from __future__ import annotations
+
+from uad_lite.annotate.hookspecs import hookimpl
+
+from .folder import FolderSource
+from .kitchen import KitchenSource
+from .libero import LiberoSource
+from .metaworld import MetaWorldSource
+from .object_sim import ObjectSimSource
+from .pybullet import PybulletSource
+from .robosuite import RobosuiteSource
+
+OFFLINE = ("metaworld", "kitchen", "robosuite", "pybullet", "libero", "object_sim")
+
+
+@hookimpl
+def uad_lite_asset_sources():
+    return [MetaWorldSource, KitchenSource, RobosuiteSource, PybulletSource, LiberoSource, ObjectSimSource,
+            FolderSource]

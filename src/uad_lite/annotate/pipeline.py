@@ -1,0 +1,396 @@
+"""The annotation pipeline (UAD Sec. III-A): one object -> views, regions, instructions, maps.
+
+:func:`annotate_object` does one object in the current process; :func:`run` does many, resumably,
+with a process pool (``local``) or a Ray cluster (``ray``), a progress bar and a summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import traceback
+from dataclasses import asdict, dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, ProviderError, UADError
+from . import dataset as ds
+from .assets import Asset
+
+SECRET_WORDS = ("key", "token", "secret", "password")
+STAGES = ("load", "render", "backbone", "fusion", "clustering", "vlm", "maps", "write")
+
+
+@dataclass(frozen=True)
+class AnnotateConfig:
+    """Settings of a run (all picklable: they travel to the workers).
+
+    `feature_side` caps the longest side of the backbone's input (the runtime's Preprocess
+    `max_side`): 448 gives a 32 x 32 patch grid on the 448-pixel views. `mu` is the depth-agreement
+    threshold of fusion as a fraction of the object's bounding radius.
+    """
+
+    vlm: str = "parts"
+    vlm_options: dict = field(default_factory=dict)
+    clusterer: str = "meanshift"
+    clusterer_options: dict = field(default_factory=dict)
+    view_selector: str = "coverage"
+    view_selector_options: dict = field(default_factory=dict)
+    views: int = 14
+    size: int = 448
+    feature_side: int = 448
+    voxels: int = 96
+    max_points: int = 8000
+    mu: float = 0.01
+    bundle: str | None = None
+    threads: int | None = None
+    seed: int = 0
+
+    def public(self) -> dict:
+        """The settings as a dict fit to be written down: secrets (api keys, tokens) left out."""
+        d = asdict(self)
+        d.pop("threads")
+        for key in ("vlm_options", "view_selector_options", "clusterer_options"):
+            d[key] = {k: v for k, v in d[key].items() if not any(w in k.lower() for w in SECRET_WORDS)}
+        return d
+
+    def __post_init__(self):
+        if self.views < 1 or self.size < 32 or self.feature_side < 14 or self.max_points < 10 or self.mu <= 0:
+            raise ConfigError("need views >= 1, size >= 32, feature_side >= 14, max_points >= 10 and mu > 0")
+
+
+@dataclass
+class ObjectResult:
+    id: str
+    slug: str
+    status: str                 # done | failed | skipped (already done or failed before)
+    reason: str = ""
+    instructions: int = 0
+    views: int = 0
+    seconds: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+
+_PLUGINS: dict = {}
+
+
+def _plugin(kind: str, name: str, options: dict):
+    """Plugin instances are built once per process and configuration."""
+    from .registry import registry
+
+    key = (kind, name, repr(sorted(options.items())))
+    if key not in _PLUGINS:
+        _PLUGINS[key] = registry().create(kind, name, options)
+    return _PLUGINS[key]
+
+
+def annotate_object(asset: Asset, config: AnnotateConfig, out: str | os.PathLike) -> ObjectResult:
+    """Annotate one object into `out`; failures are recorded in ``out/failed`` and returned, not raised."""
+    out = Path(out)
+    start = time.perf_counter()
+    timings = {s: 0.0 for s in STAGES}
+    state = {"stage": "load", "writer": None}
+    try:
+        meta = _annotate(asset, config, out, timings, state)
+        writer = state["writer"]
+        t = time.perf_counter()
+        writer.commit(meta)
+        state["writer"] = None
+        timings["write"] += time.perf_counter() - t
+        (out / ds.FAILED / f"{asset.slug}.json").unlink(missing_ok=True)
+        return ObjectResult(asset.id, asset.slug, "done", instructions=len(meta["instructions"]),
+                            views=len(meta["views"]), seconds=time.perf_counter() - start, timings=timings)
+    except Exception as e:  # any failure of one object is recorded, and the run goes on
+        if state["writer"] is not None:
+            state["writer"].abort()
+        reason = str(e) if isinstance(e, UADError) else f"{type(e).__name__}: {e}"
+        if not isinstance(e, UADError):
+            frame = traceback.extract_tb(e.__traceback__)[-1]
+            reason += f" (at {Path(frame.filename).name}:{frame.lineno})"
+        ds.write_json(out / ds.FAILED / f"{asset.slug}.json",
+                      {"id": asset.id, "category": asset.category, "source": asset.source, "reason": reason,
+                       "stage": state["stage"],
+                       "time": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+        return ObjectResult(asset.id, asset.slug, "failed", reason, seconds=time.perf_counter() - start,
+                            timings=timings)
+
+
+def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, state: dict) -> dict:
+    from .. import load
+    from .fusion import PixelIndex, fuse_features, point_cloud
+    from .regions import cluster_links, colour_names, overlay, reduce_features
+    from .render import render_views
+    from .scene import load_scene
+    from .vlm import RegionRequest
+
+    def stage(name):
+        state["stage"] = name
+        return _Timer(timings, name)
+
+    provider = _plugin("vlm", config.vlm, config.vlm_options)
+    with stage("load"):
+        scene = load_scene(asset)
+        skip = getattr(provider, "skip_reason", lambda *a: None)(asset, scene.named_parts)
+        if skip:
+            raise ProviderError(skip)
+        model = load(config.bundle, num_threads=config.threads)
+    with stage("render"):
+        views = render_views(scene, config.views, config.size)
+    with stage("backbone"):
+        pre = replace(model.preprocess, max_side=config.feature_side)
+        grids = [model.features(rgb, preprocess=pre).features[0] for rgb in views.rgb]
+    with stage("fusion"):
+        cloud = point_cloud(views, config.voxels, config.max_points, config.seed)
+        lo, hi = scene.bounds()
+        radius = float(np.linalg.norm(hi - lo) / 2)
+        fused, seen = fuse_features(views, cloud.xyz, grids, config.mu * radius)
+        keep = seen > 0
+        if keep.sum() < 10:
+            raise UADError(f"fusion: only {int(keep.sum())} points agree with the depth of any view")
+        xyz, fused, seen = cloud.xyz[keep], fused[keep], seen[keep]
+        point_part, point_link = cloud.part[keep], cloud.link[keep]
+    with stage("clustering"):
+        reduced = reduce_features(fused)
+        clusterer = _plugin("clusterer", config.clusterer, config.clusterer_options)
+        regions = cluster_links(reduced, point_link, clusterer)
+        pixels = PixelIndex(views, xyz)
+        region_images = [pixels.image(i, regions, background=-1) for i in range(len(views))]
+        colours = colour_names(int(regions.max()) + 1)
+        selector = _plugin("view-selector", config.view_selector, config.view_selector_options)
+        best = int(selector.rank(views, region_images, asset.category)[0])
+        shown = np.asarray(overlay(views.rgb[best], region_images[best], alpha=1.0))
+    with stage("vlm"):
+        request = RegionRequest(asset, asset.category, views.rgb[best], shown, colours, scene.named_parts,
+                                point_part if scene.named_parts else None, regions)
+        answer = provider.propose(request)
+        by_colour = {c: r for r, c in enumerate(colours)}
+        pairs = [(text, colour, by_colour[colour]) for text, colour in answer.items() if colour in by_colour]
+        if not pairs:
+            raise ProviderError(f"{config.vlm}: the answer names no region of this object")
+        usage = dict(getattr(provider, "last_usage", {}) or {})
+    with stage("maps"):
+        norm = fused / np.maximum(np.linalg.norm(fused, axis=1, keepdims=True), 1e-12)
+        instructions, maps = [], []
+        for j, (text, colour, region) in enumerate(pairs):
+            ref = fused[regions == region].mean(0)
+            ref /= max(float(np.linalg.norm(ref)), 1e-12)
+            score = np.clip(norm @ ref, 0.0, 1.0).astype(np.float32)
+            maps.append([pixels.image(i, score, background=0.0) for i in range(len(views))])
+            target = getattr(provider, "target_part", None)
+            part = target(text, request) if target else None
+            in_region = regions == region
+            shares = {scene.parts[p]: round(float((point_part[in_region] == p).mean()), 4)
+                      for p in np.unique(point_part[in_region])} if scene.named_parts else {}
+            instructions.append({"index": j, "text": text, "colour": colour, "region": int(region),
+                                 "part": part, "region_parts": shares})
+    with stage("write"):
+        writer = state["writer"] = ds.ObjectWriter(out, asset.slug)
+        depth_scale = max(1e-4, float(views.depth.max()) / 65000)
+        view_meta = []
+        for i in range(len(views)):
+            files = {
+                "rgb": writer.png(f"views/{i:02d}_rgb.png", views.rgb[i]),
+                "depth": writer.png(f"views/{i:02d}_depth.png", np.round(views.depth[i] / depth_scale).astype(np.uint16)),
+                "mask": writer.png(f"views/{i:02d}_mask.png", (views.mask[i] * 255).astype(np.uint8)),
+                "parts": writer.png(f"views/{i:02d}_parts.png", (views.part[i] + 1).astype(np.uint8)),
+                "regions": writer.png(f"views/{i:02d}_regions.png", (region_images[i] + 1).astype(np.uint8)),
+            }
+            view_meta.append({"index": i, "azimuth": float(views.azimuth[i]), "elevation": float(views.elevation[i]),
+                              "cam_to_world": views.cam_to_world[i].round(9).tolist(), **files})
+        for j, per_view in enumerate(maps):
+            instructions[j]["maps"] = [writer.png(f"maps/i{j:02d}_v{i:02d}.png", ds.encode_map(m))
+                                       for i, m in enumerate(per_view)]
+        writer.png("overlay.png", shown)
+        writer.npz("points.npz", xyz=xyz.astype(np.float32), part=point_part, link=point_link,
+                   region=regions.astype(np.int16), pca=reduced, views_seen=seen.astype(np.int16))
+        h, w = views.size
+        meta = {
+            "format": ds.FORMAT, "format_version": ds.FORMAT_VERSION,
+            "id": asset.id, "slug": asset.slug, "category": asset.category, "source": asset.source,
+            "licence": asset.licence, "origin": asset.origin,
+            "asset": {**asset.to_dict(), "mesh_files": scene.mesh_files, "link_meshes": scene.link_meshes},
+            "parts": scene.parts, "named_parts": scene.named_parts, "links": scene.links,
+            "camera": {"intrinsics": views.intrinsics.tolist(), "width": w, "height": h, "depth_scale": depth_scale,
+                       "convention": "OpenCV camera axes; cam_to_world maps camera to world coordinates"},
+            "views": view_meta,
+            "regions": {"count": len(colours), "colours": colours,
+                        "link": [int(np.bincount(point_link[regions == r]).argmax()) for r in range(len(colours))],
+                        "points": np.bincount(regions, minlength=len(colours)).tolist()},
+            "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer, "usage": usage},
+            "instructions": instructions,
+            "points": {"count": int(len(xyz)), "file": "points.npz"},
+            "settings": config.public(),
+            "backbone": {"bundle": str(model.bundle.path), "name": model.bundle.manifest["backbone"]["name"],
+                         "grid": list(grids[0].shape[1:])},
+            "timings": {k: round(v, 3) for k, v in timings.items()},
+            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        }
+    return meta
+
+
+class _Timer:
+    def __init__(self, timings: dict, name: str):
+        self.timings, self.name = timings, name
+
+    def __enter__(self):
+        self.t = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.timings[self.name] += time.perf_counter() - self.t
+        return False
+
+
+# -- many objects -------------------------------------------------------------------------------------
+
+@dataclass
+class Summary:
+    done: int = 0
+    failed: int = 0
+    skipped: int = 0
+    instructions: int = 0
+    views: int = 0
+    seconds: float = 0.0
+    timings: dict = field(default_factory=lambda: {s: 0.0 for s in STAGES})
+    failures: dict = field(default_factory=dict)   # id -> reason (this run)
+
+    def add(self, r: ObjectResult) -> None:
+        if r.status == "done":
+            self.done += 1
+            self.instructions += r.instructions
+            self.views += r.views
+        elif r.status == "failed":
+            self.failed += 1
+            self.failures[r.id] = r.reason
+        for k, v in r.timings.items():
+            self.timings[k] = self.timings.get(k, 0.0) + v
+
+    @property
+    def objects_per_hour(self) -> float:
+        return 3600.0 * (self.done + self.failed) / self.seconds if self.seconds > 0 else 0.0
+
+    def text(self) -> str:
+        lines = [f"objects: {self.done} done, {self.failed} failed, {self.skipped} already finished; "
+                 f"{self.instructions} instructions, {self.views} views; {self.seconds:.0f} s "
+                 f"({self.objects_per_hour:.1f} objects/h)"]
+        busy = sum(self.timings.values())
+        if busy:
+            lines.append("time: " + ", ".join(f"{k} {100 * v / busy:.0f}%" for k, v in self.timings.items() if v))
+        reasons: dict[str, int] = {}
+        for reason in self.failures.values():
+            reasons[reason.split(":")[0][:60]] = reasons.get(reason.split(":")[0][:60], 0) + 1
+        lines += [f"failed ({n}): {r}" for r, n in sorted(reasons.items(), key=lambda kv: -kv[1])]
+        return "\n".join(lines)
+
+
+def pending(assets: list[Asset], out: Path, retry_failed: bool = False) -> tuple[list[Asset], int]:
+    """(assets still to do, number already finished or failed and not retried)."""
+    todo, skipped = [], 0
+    for a in assets:
+        done = (out / ds.OBJECTS / a.slug / "meta.json").is_file()
+        failed = (out / ds.FAILED / f"{a.slug}.json").is_file()
+        if done or (failed and not retry_failed):
+            skipped += 1
+        else:
+            todo.append(a)
+    return todo, skipped
+
+
+def run(assets: list[Asset], config: AnnotateConfig, out: str | os.PathLike, executor: str = "local",
+        jobs: int | None = None, ray_address: str | None = None, retry_failed: bool = False,
+        progress: bool = True) -> Summary:
+    """Annotate `assets` into `out`, skipping what is finished; returns the run's summary."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    ids = [a.slug for a in assets]
+    if len(set(ids)) != len(ids):
+        raise ConfigError("two assets share an id")
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out / ds.PARTIAL, ignore_errors=True)       # leftovers of a killed run
+    ds.rebuild_manifest(out)
+    todo, skipped = pending(assets, out, retry_failed)
+    summary = Summary(skipped=skipped)
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    jobs = max(1, min(jobs or cpus, max(len(todo), 1)))
+    if config.threads is None:
+        config = replace(config, threads=max(1, cpus // jobs))
+    start = time.perf_counter()
+    bar = tqdm(total=len(todo), desc="annotate", unit="obj", disable=not progress, dynamic_ncols=True)
+    try:
+        for result in _execute(todo, config, out, executor, jobs, ray_address):
+            summary.add(result)
+            if result.status == "done":
+                meta = json.loads((out / ds.OBJECTS / result.slug / "meta.json").read_text())
+                ds.append_manifest(out, meta)
+            bar.set_postfix(done=summary.done, failed=summary.failed)
+            bar.update(1)
+    finally:
+        bar.close()
+        try:
+            (out / ds.PARTIAL).rmdir()        # empty unless a worker is still writing
+        except OSError:
+            pass
+        summary.seconds = time.perf_counter() - start
+        ds.write_json(out / "summary.json", {**asdict(summary), "objects_per_hour": summary.objects_per_hour,
+                                             "executor": executor, "jobs": jobs, "config": config.public()})
+    return summary
+
+
+def _execute(todo, config, out, executor, jobs, ray_address):
+    if not todo:
+        return
+    if executor == "local":
+        if jobs == 1:
+            for asset in todo:
+                yield annotate_object(asset, config, out)
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
+
+        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_worker_init, initargs=(env,)) as pool:
+            futures = [pool.submit(annotate_object, a, config, str(out)) for a in todo]
+            try:
+                for f in as_completed(futures):
+                    yield f.result()
+            except BrokenProcessPool:
+                raise UADError("a worker process died; rerun the same command to resume") from None
+            finally:
+                for f in futures:
+                    f.cancel()
+    elif executor == "ray":
+        yield from _execute_ray(todo, config, out, jobs, ray_address)
+    else:
+        raise ConfigError(f"executor must be local or ray, not {executor!r}")
+
+
+def _worker_init(env: dict) -> None:
+    for k, v in env.items():
+        os.environ.setdefault(k, v)
+
+
+def _execute_ray(todo, config, out, jobs, ray_address):
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--executor ray needs ray: pip install 'uad-lite[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
+        kwargs = {"address": ray_address} if ray_address else {"num_cpus": jobs, "include_dashboard": False}
+        ray.init(**kwargs, runtime_env={"env_vars": env}, log_to_driver=False, configure_logging=False)
+    try:
+        task = ray.remote(num_cpus=1)(annotate_object)
+        futures = [task.remote(a, config, str(out)) for a in todo]
+        while futures:
+            ready, futures = ray.wait(futures, num_returns=1)
+            yield ray.get(ready[0])
+    finally:
+        if started:
+            ray.shutdown()

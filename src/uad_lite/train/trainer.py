@@ -1,0 +1,275 @@
+"""Training the FiLM head on cached features: seeded, resumable per epoch, DDP under torchrun (gloo)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+
+from ..errors import ConfigError, WeightsError
+from ..nn.head import FiLMHead
+from ..nn.model import CHECKPOINT_FORMAT, Checkpoint, ModelConfig
+from .cache import CacheConfig, FeatureCache
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings. `batch_size` counts scenes; each brings up to `cache.slots` instructions."""
+
+    epochs: int = 12
+    batch_size: int = 8
+    lr: float = 2e-3
+    lr_step: int | None = 10      # StepLR period in epochs (None: constant learning rate)
+    lr_gamma: float = 0.75
+    val_fraction: float = 0.1     # share of training objects whose scenes are held out for validation
+    seed: int = 0
+    model: ModelConfig = field(default_factory=ModelConfig)
+    cache: CacheConfig = field(default_factory=CacheConfig)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["model"] = self.model.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        d = dict(d)
+        model = ModelConfig.from_dict(d.pop("model")) if "model" in d else ModelConfig()
+        cache = CacheConfig.from_dict(d.pop("cache")) if "cache" in d else CacheConfig()
+        try:
+            return cls(model=model, cache=cache, **d)
+        except TypeError as e:
+            raise ConfigError(f"bad training config: {e}") from None
+
+
+# The released code's and the paper's hyper-parameters (see docs/training.md), and this project's default,
+# sized for about two hours on two CPU cores.
+PRESETS = {
+    "default": TrainConfig(),
+    "released": TrainConfig(epochs=50, batch_size=32, lr=2e-3, lr_step=10, lr_gamma=0.75, val_fraction=0.1),
+    "paper": TrainConfig(epochs=30, batch_size=8, lr=1e-3, lr_step=None),
+}
+
+
+def load_config(path: str | os.PathLike | None = None, preset: str = "default") -> TrainConfig:
+    """A preset, updated by a JSON or TOML file's keys (nested tables for ``model`` and ``cache``).
+
+    A file may name its own base with a top-level ``preset`` key.
+    """
+    doc = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"no config file {path}")
+        try:
+            if path.suffix == ".toml":
+                import tomllib
+
+                doc = tomllib.loads(path.read_text())
+            else:
+                doc = json.loads(path.read_text())
+        except Exception as e:  # json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError
+            raise ConfigError(f"cannot parse {path}: {e}") from None
+    preset = doc.pop("preset", preset)
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    return _merge(PRESETS[preset], doc)
+
+
+def _merge(config: TrainConfig, doc: dict) -> TrainConfig:
+    merged = config.to_dict()
+    for key, value in doc.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            for k, v in value.items():
+                if isinstance(v, dict) and isinstance(merged[key].get(k), dict):
+                    merged[key][k] = {**merged[key][k], **v}
+                else:
+                    merged[key][k] = v
+        else:
+            merged[key] = value
+    return TrainConfig.from_dict(merged)
+
+
+@dataclass
+class Distributed:
+    rank: int = 0
+    world: int = 1
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def init_distributed() -> Distributed:
+    """Join the process group torchrun describes (gloo, CPU); a plain run is rank 0 of 1."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("gloo")
+    return Distributed(int(os.environ.get("RANK", "0")), world)
+
+
+def _batch(cache: FeatureCache, scenes: np.ndarray):
+    order = np.sort(scenes)
+    feats = torch.from_numpy(np.asarray(cache.features[order], np.float32))
+    slots = cache.slots[order]
+    b, s = np.nonzero(slots >= 0)
+    lang = torch.from_numpy(cache.embeddings[slots[b, s]])
+    targets = torch.from_numpy(np.asarray(cache.targets[order][b, s], np.float32))
+    return feats, torch.from_numpy(b), lang, targets
+
+
+class _DDPHead(torch.nn.Module):
+    """Routes the stem and query through one forward call, so DDP sees every parameter used."""
+
+    def __init__(self, head: FiLMHead):
+        super().__init__()
+        self.head = head
+
+    def forward(self, feats, owner, lang):
+        return self.head.query(self.head.stem(feats)[owner], lang)
+
+
+def _step_loss(model: torch.nn.Module, batch) -> torch.Tensor:
+    feats, owner, lang, targets = batch
+    return F.binary_cross_entropy_with_logits(model(feats, owner, lang)[:, 0], targets)
+
+
+def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resume: bool = False,
+          meta: dict | None = None, progress: bool = True, log=print) -> Checkpoint:
+    """Train a head on `cache`, writing a checkpoint to `out` after every epoch (atomically).
+
+    With `resume`, an existing `out` is continued from its last finished epoch. Under torchrun, each rank
+    takes its share of every epoch's batches and rank 0 writes the files.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    ddp = init_distributed()
+    torch.manual_seed(config.seed)
+    head = FiLMHead(config.model.head)
+    if config.model.head.in_channels != cache.meta["dim"] or config.model.head.lang_dim != cache.embeddings.shape[1]:
+        raise ConfigError(f"head expects {config.model.head.in_channels}-d features and "
+                          f"{config.model.head.lang_dim}-d text, the cache holds {cache.meta['dim']} and "
+                          f"{cache.embeddings.shape[1]}")
+    optimizer = torch.optim.Adam(head.parameters(), lr=config.lr)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.lr_step, config.lr_gamma) if config.lr_step else None
+    history: list[dict] = []
+    start = 0
+    if resume and out.exists():
+        state = torch.load(out, map_location="cpu", weights_only=False)
+        if state.get("format") != CHECKPOINT_FORMAT or "train_state" not in state:
+            raise WeightsError(f"{out} is not a resumable training checkpoint")
+        head.load_state_dict(state["head"])
+        optimizer.load_state_dict(state["train_state"]["optimizer"])
+        if scheduler and state["train_state"].get("scheduler"):
+            scheduler.load_state_dict(state["train_state"]["scheduler"])
+        history, start = state["train_state"]["history"], state["train_state"]["epoch"]
+        log(f"resuming after epoch {start} of {config.epochs}")
+    model = _DDPHead(head)
+    if ddp.world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(model)
+    train_idx, val_idx = cache.split("train"), cache.split("val")
+    if len(train_idx) == 0:
+        raise ConfigError("the feature cache has no training scenes")
+    per_rank = math.ceil(len(train_idx) / config.batch_size / ddp.world)
+    for epoch in range(start, config.epochs):
+        t0 = time.time()
+        perm = np.random.default_rng([config.seed, epoch]).permutation(train_idx)
+        batches = [perm[i:i + config.batch_size] for i in range(0, len(perm), config.batch_size)]
+        batches = batches[ddp.rank::ddp.world][:per_rank]
+        model.train()
+        total, count = 0.0, 0
+        bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch",
+                   disable=not (progress and ddp.main), leave=False)
+        for scenes in bar:
+            batch = _batch(cache, scenes)
+            loss = _step_loss(model, batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            total += float(loss.detach()) * len(batch[3])
+            count += len(batch[3])
+            bar.set_postfix(loss=f"{total / max(count, 1):.4f}")
+        train_loss = _reduce_mean(total, count, ddp)
+        val_loss = evaluate_loss(head, cache, val_idx, config.batch_size) if len(val_idx) else None
+        if scheduler:
+            scheduler.step()
+        history.append({"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
+                        "lr": optimizer.param_groups[0]["lr"], "seconds": round(time.time() - t0, 1)})
+        if ddp.main:
+            log(f"epoch {epoch + 1}/{config.epochs}: train loss {train_loss:.4f}"
+                + (f", val loss {val_loss:.4f}" if val_loss is not None else "") + f" ({time.time() - t0:.0f} s)")
+            _save(out, head, optimizer, scheduler, config, history, meta or {}, epoch + 1)
+            plot_history(history, out.with_name(out.name + ".loss.png"))
+    if ddp.world > 1:
+        dist.barrier()
+    return Checkpoint(config.model, head.state_dict(), _meta(meta or {}, config, history))
+
+
+def _reduce_mean(total: float, count: int, ddp: Distributed) -> float:
+    if ddp.world > 1:
+        t = torch.tensor([total, float(count)], dtype=torch.float64)
+        dist.all_reduce(t)
+        total, count = float(t[0]), int(t[1])
+    return total / max(count, 1)
+
+
+@torch.no_grad()
+def evaluate_loss(head: FiLMHead, cache: FeatureCache, scenes: np.ndarray, batch_size: int) -> float:
+    head.eval()
+    total, count = 0.0, 0
+    for i in range(0, len(scenes), batch_size):
+        feats, owner, lang, targets = _batch(cache, scenes[i:i + batch_size])
+        logits = head.query(head.stem(feats)[owner], lang)[:, 0]
+        total += float(F.binary_cross_entropy_with_logits(logits, targets)) * len(targets)
+        count += len(targets)
+    return total / max(count, 1)
+
+
+def _meta(meta: dict, config: TrainConfig, history: list[dict]) -> dict:
+    last = history[-1] if history else {}
+    summary = (f"FiLM head trained {last.get('epoch', 0)} epochs"
+               + (f", val loss {last['val_loss']:.4f}" if last.get("val_loss") is not None else ""))
+    return {"summary": summary, "licence": "MIT", **meta, "train_config": config.to_dict(), "history": history}
+
+
+def _save(out: Path, head, optimizer, scheduler, config: TrainConfig, history, meta, epoch: int) -> None:
+    doc = {"format": CHECKPOINT_FORMAT, "config": config.model.to_dict(), "head": head.state_dict(),
+           "meta": _meta(meta, config, history),
+           "train_state": {"epoch": epoch, "optimizer": optimizer.state_dict(),
+                           "scheduler": scheduler.state_dict() if scheduler else None, "history": history}}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    torch.save(doc, tmp)
+    os.replace(tmp, out)
+
+
+def plot_history(history: list[dict], path: Path) -> None:
+    """Loss curves (train and validation) per epoch as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
+    ax.plot(epochs, [h["train_loss"] for h in history], "o-", label="train")
+    if any(h["val_loss"] is not None for h in history):
+        ax.plot(epochs, [h["val_loss"] for h in history], "s-", label="validation")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("BCE loss (patch level)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)
