@@ -37,12 +37,13 @@ def build_bundle(checkpoint: str | os.PathLike | Checkpoint = DEFAULT_CHECKPOINT
 
 def export_bundle(model: TorchAffordanceModel, out: str | os.PathLike | None = None, *, meta: dict | None = None,
                   name: str = DEFAULT_BUNDLE, parity_images=EXAMPLES, tolerance: float = PARITY_TOLERANCE,
-                  force: bool = False, log=print) -> Bundle:
+                  int8: bool = True, force: bool = False, log=print) -> Bundle:
     """Export a torch model to a bundle folder `out` (default: :func:`uad_lite.default_bundle_path`).
 
     `meta` is the head's provenance (training data, recipe, metrics, licence). The folder appears
     atomically, and only once the bundle's maps match the torch model within `tolerance` (max abs) on
-    `parity_images`.
+    `parity_images`. With `int8`, the bundle also holds an int8-quantized backbone (the runtime's
+    ``precision="int8"``), whose deviation from torch is measured and recorded but not held to `tolerance`.
     """
     out = Path(out) if out is not None else uad_lite.default_bundle_path()
     if out.exists() and not force:
@@ -51,7 +52,7 @@ def export_bundle(model: TorchAffordanceModel, out: str | os.PathLike | None = N
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     try:
-        manifest = _export_all(model, meta or {}, tmp, name, log)
+        manifest = _export_all(model, meta or {}, tmp, name, int8, log)
         log("checking parity with the torch model ...")
         parity = check_parity(model, Bundle(tmp, manifest), parity_images, PARITY_INSTRUCTIONS)
         parity["tolerance"] = tolerance
@@ -73,11 +74,14 @@ def export_bundle(model: TorchAffordanceModel, out: str | os.PathLike | None = N
     return Bundle.open(out)
 
 
-def _export_all(model: TorchAffordanceModel, meta: dict, folder: Path, name: str, log) -> dict:
+def _export_all(model: TorchAffordanceModel, meta: dict, folder: Path, name: str, int8: bool, log) -> dict:
     backbone, head, text = model.backbone, model.head, model.text_encoder
     log(f"exporting the backbone ({backbone.spec.name}) ...")
     onnx_export.export_backbone(backbone, folder / "backbone.onnx")
     onnx_export.save_position_table(backbone, folder / "pos_embed.npy")
+    if int8:
+        log("quantizing the backbone to int8 ...")
+        onnx_export.quantize_backbone(folder / "backbone.onnx", folder / "backbone.int8.onnx")
     log("exporting the head ...")
     onnx_export.export_head(head, folder / "head_stem.onnx", folder / "head_query.onnx")
     if isinstance(text, SentenceEncoder):
@@ -102,7 +106,7 @@ def _export_all(model: TorchAffordanceModel, meta: dict, folder: Path, name: str
         "backbone": {"name": backbone.spec.name, "file": "backbone.onnx", "pos_embed": "pos_embed.npy",
                      "pos_interpolation": backbone.spec.pos_interpolation, "dim": backbone.dim,
                      "registers": backbone.spec.registers, "patch_size": backbone.spec.patch_size,
-                     "provenance": backbone.provenance},
+                     **({"int8_file": "backbone.int8.onnx"} if int8 else {}), "provenance": backbone.provenance},
         "head": {"stem": "head_stem.onnx", "query": "head_query.onnx", "config": head.config.to_dict(),
                  "provenance": meta},
         "text_encoder": text_section,

@@ -22,14 +22,15 @@ def bundle_copy(tiny_bundle, tmp_path):
 def test_manifest_lists_every_file_with_its_hash(tiny_bundle):
     m = tiny_bundle.manifest
     on_disk = {p.name for p in tiny_bundle.path.iterdir()} - {"manifest.json"}
-    assert set(m["files"]) == on_disk == {"backbone.onnx", "pos_embed.npy", "head_stem.onnx", "head_query.onnx",
-                                          "text_encoder.onnx", "tokenizer.json"}
+    assert set(m["files"]) == on_disk == {"backbone.onnx", "backbone.int8.onnx", "pos_embed.npy", "head_stem.onnx",
+                                          "head_query.onnx", "text_encoder.onnx", "tokenizer.json"}
     for name, meta in m["files"].items():
         assert meta["sha256"] == sha256_file(tiny_bundle.path / name)
     assert m["format"] == "uad-lite-bundle" and m["format_version"] == 1
     assert m["backbone"]["provenance"]["source"] == "random" and "licences" in m
     assert m["preprocess"]["max_side"] == 224
     assert m["parity"]["max_abs_map"] <= 1e-4 and m["parity"]["images"] == ["coffee.png", "chelsea.png"]
+    assert 0 < m["parity"]["max_abs_map_int8"] < 0.2  # measured, recorded, not held to the tolerance
     tiny_bundle.verify()
 
 

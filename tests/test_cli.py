@@ -54,7 +54,7 @@ def test_bundle_info_and_verify(tiny_bundle, tmp_path):
     assert info.returncode == 0 and "parity" in info.stdout and "tiny" in info.stdout
     assert json.loads(run("bundle", "info", tiny_bundle.path, "--json").stdout)["name"] == "tiny"
     ok = run("bundle", "verify", tiny_bundle.path)
-    assert ok.returncode == 0 and ok.stdout.startswith("ok: 6 files")
+    assert ok.returncode == 0 and ok.stdout.startswith("ok: 7 files")
     broken = tmp_path / "broken"
     shutil.copytree(tiny_bundle.path, broken)
     (broken / "tokenizer.json").write_text((broken / "tokenizer.json").read_text().replace("[PAD]", "[PAX]"))

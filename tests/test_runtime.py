@@ -95,9 +95,39 @@ def test_huge_image_is_capped(model):
     assert model.maps(feats, ["x"]).shape == (1, 3000, 4000)
 
 
+def test_max_side_is_configurable(tiny_bundle):
+    small = uad_lite.load(tiny_bundle.path, max_side=112)
+    assert small.features(np.zeros((480, 640, 3), np.uint8)).grid == (6, 8)
+    assert uad_lite.load(tiny_bundle.path).preprocess.max_side == 224
+    with pytest.raises(ConfigError):
+        uad_lite.load(tiny_bundle.path, max_side=5)
+
+
 def test_load_shares_one_model_per_bundle(tiny_bundle):
     assert uad_lite.load(tiny_bundle.path) is uad_lite.load(tiny_bundle.path)
     assert uad_lite.load(tiny_bundle.path, num_threads=1).num_threads == 1
+
+
+def test_int8_precision(tiny_bundle, tmp_path, monkeypatch):
+    exact = uad_lite.load(tiny_bundle.path).affordance(COFFEE).query("handle").array
+    fast_model = uad_lite.load(tiny_bundle.path, precision="int8")
+    assert fast_model.precision == "int8" and fast_model is not uad_lite.load(tiny_bundle.path)
+    fast = fast_model.affordance(COFFEE).query("handle").array
+    assert 0 < np.abs(fast - exact).max() < 0.2
+    monkeypatch.setenv("UAD_LITE_PRECISION", "int8")
+    assert uad_lite.load(tiny_bundle.path) is fast_model
+    with pytest.raises(ConfigError, match="precision must be"):
+        uad_lite.load(tiny_bundle.path, precision="fp16")
+    import json
+    import shutil
+
+    folder = tmp_path / "no-int8"
+    shutil.copytree(tiny_bundle.path, folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    del manifest["backbone"]["int8_file"], manifest["files"]["backbone.int8.onnx"]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match="no int8 backbone"):
+        uad_lite.load(folder, precision="int8")
 
 
 def test_default_model_comes_from_the_environment(tiny_bundle, monkeypatch):

@@ -38,6 +38,8 @@ def add_parser(sub) -> None:
     q.add_argument("--npy", type=Path, help="write the H x W float32 map here (.npy)")
     q.add_argument("--bundle", type=Path, help="bundle folder (default: the default bundle)")
     q.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
+    q.add_argument("--precision", choices=("fp32", "int8"), help="backbone precision (default: fp32)")
+    q.add_argument("--max-side", type=int, help="cap on the longest side in pixels (default: the bundle's)")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
     q.set_defaults(func=_query)
 
@@ -49,6 +51,7 @@ def add_parser(sub) -> None:
     build.add_argument("--name", help="bundle name recorded in the manifest")
     build.add_argument("--force", action="store_true", help="replace an existing bundle")
     build.add_argument("--if-missing", action="store_true", help="do nothing if a valid bundle is already there")
+    build.add_argument("--no-int8", dest="int8", action="store_false", help="leave out the int8 backbone")
     build.set_defaults(func=_bundle_build)
     info = bsub.add_parser("info", help="print a bundle's manifest summary")
     info.add_argument("bundle", nargs="?", type=Path)
@@ -64,7 +67,7 @@ def _query(args) -> int:
 
     if args.threads is not None and args.threads < 1:
         raise UADError(f"--threads must be at least 1, got {args.threads}")
-    model = load(args.bundle, num_threads=args.threads)
+    model = load(args.bundle, num_threads=args.threads, precision=args.precision, max_side=args.max_side)
     result = Affordance(args.image, model=model).query(args.instruction)
     if args.out:
         result.save(args.out)
@@ -102,7 +105,8 @@ def _bundle_build(args) -> int:
     except ImportError as e:
         raise UADError(f"building a bundle needs the export extra (pip install 'uad-lite[export]'): {e}") from None
     kwargs = {"name": args.name} if args.name else {}
-    build_bundle(args.checkpoint or DEFAULT_CHECKPOINT, out, force=args.force or args.if_missing, **kwargs)
+    build_bundle(args.checkpoint or DEFAULT_CHECKPOINT, out, force=args.force or args.if_missing, int8=args.int8,
+                 **kwargs)
     return 0
 
 
@@ -125,7 +129,8 @@ def _bundle_info(args) -> int:
         f"({m['text_encoder']['kind']}, {m['text_encoder']['dim']}-d)",
         f"head        {head.get('summary', 'no training summary')}",
         f"preprocess  x{m['preprocess']['upsample']:g}, longest side <= {m['preprocess']['max_side']} px",
-        f"parity      max abs map difference to torch {parity.get('max_abs_map', float('nan')):.1e}",
+        f"parity      max abs map difference to torch {parity.get('max_abs_map', float('nan')):.1e}"
+        + (f" (int8 backbone: {parity['max_abs_map_int8']:.1e})" if "max_abs_map_int8" in parity else ""),
         f"files       {len(m['files'])}, {sum(f['bytes'] for f in m['files'].values()) / 1e6:.1f} MB",
     ]
     print("\n".join(lines))

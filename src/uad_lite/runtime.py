@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence, overload
 
@@ -21,6 +21,7 @@ from .preprocess import Preprocess
 from .text import check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096
+PRECISIONS = ("fp32", "int8")
 
 
 def default_num_threads() -> int:
@@ -66,13 +67,17 @@ class Model:
     Use :func:`uad_lite.load` to get one; it is thread-safe and meant to be shared.
     """
 
-    def __init__(self, bundle: Bundle, num_threads: int | None = None):
+    def __init__(self, bundle: Bundle, num_threads: int | None = None, precision: str = "fp32",
+                 max_side: int | None = None):
         import onnxruntime as ort
 
         self.bundle = bundle
         manifest = bundle.manifest
         self.num_threads = num_threads or default_num_threads()
+        self.precision = precision
         self.preprocess = Preprocess.from_dict(manifest["preprocess"])
+        if max_side is not None:
+            self.preprocess = replace(self.preprocess, max_side=max_side)
         options = ort.SessionOptions()
         options.intra_op_num_threads = self.num_threads
         options.inter_op_num_threads = 1
@@ -84,7 +89,11 @@ class Model:
             return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
         backbone = manifest["backbone"]
-        self._backbone = session(bundle.file(backbone["file"]))
+        if precision not in PRECISIONS:
+            raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        if precision == "int8" and "int8_file" not in backbone:
+            raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
+        self._backbone = session(bundle.file(backbone["int8_file" if precision == "int8" else "file"]))
         self._pos_table = np.load(bundle.file(backbone["pos_embed"]))
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
@@ -96,7 +105,7 @@ class Model:
         self._lock = threading.Lock()
 
     def __repr__(self) -> str:
-        return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads})"
+        return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision})"
 
     def _positions(self, rows: int, cols: int) -> np.ndarray:
         with self._lock:
@@ -154,17 +163,25 @@ class Model:
         return Affordance(image, model=self)
 
 
-_MODELS: dict[tuple[str, int | None], Model] = {}
+_MODELS: dict[tuple, Model] = {}
 _MODELS_LOCK = threading.Lock()
 
 
-def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None) -> Model:
-    """Load a bundle folder (the default bundle when None) once per process and return the shared model."""
+def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None, precision: str | None = None,
+         max_side: int | None = None) -> Model:
+    """Load a bundle folder (the default bundle when None) once per process and return the shared model.
+
+    `precision` is ``fp32`` (default; matches the torch model to 1e-4) or ``int8`` (the bundle's
+    quantized backbone: faster, slightly different maps); ``$UAD_LITE_PRECISION`` sets the default.
+    `max_side` overrides the bundle's cap on the image's longest side (pixels after upsampling), trading
+    speed for detail.
+    """
     opened = Bundle.open(bundle)
-    key = (str(opened.path.resolve()), num_threads)
+    precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
+    key = (str(opened.path.resolve()), num_threads, precision, max_side)
     with _MODELS_LOCK:
         if key not in _MODELS:
-            _MODELS[key] = Model(opened, num_threads=num_threads)
+            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side)
         return _MODELS[key]
 
 

@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from .similarity import DEFAULT_SIMILARITY, SIMILARITIES
 
-DEFAULT_SOURCES = ("metaworld", "kitchen", "robosuite", "pybullet", "libero", "object_sim")
+DEFAULT_SOURCES = ("metaworld", "kitchen", "adroit", "robosuite", "pybullet", "libero", "object_sim")
 
 
 def add_parser(sub) -> None:
@@ -31,6 +32,13 @@ def add_parser(sub) -> None:
     p.add_argument("--clusterer-option", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--view-selector", default="coverage")
     p.add_argument("--view-selector-option", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--part-labeller", default="auto",
+                   help="parts from geometric rules for unsplit assets: auto (the rule for the category), off, or a "
+                        "labeller's name (default: auto)")
+    p.add_argument("--part-labeller-option", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--similarity", choices=SIMILARITIES, default=DEFAULT_SIMILARITY,
+                   help="how maps score points against the region's mean feature: centred (cosine after "
+                        "subtracting the object's mean feature) or cosine (raw, as the paper) (default: centred)")
     p.add_argument("--out", type=Path, help="dataset folder (created; rerunning resumes)")
     p.add_argument("--limit", type=int, help="at most this many assets (after --only)")
     p.add_argument("--only", action="append", default=[], metavar="TEXT",
@@ -47,7 +55,8 @@ def add_parser(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_annotate)
-    asub = p.add_subparsers(dest="annotate_command", parser_class=_Parser, metavar="{show,list,assets}")
+    asub = p.add_subparsers(dest="annotate_command", parser_class=_Parser,
+                            metavar="{show,list,assets,parts,remap,stats}")
 
     show = asub.add_parser("show", help="contact sheet PNG of one object: views, regions, each instruction's map")
     show.add_argument("dir", type=Path, help="dataset folder")
@@ -65,6 +74,30 @@ def add_parser(sub) -> None:
     assets.add_argument("--parts", action="store_true", help="load each model to list its parts and links (slower)")
     assets.add_argument("--json", action="store_true", help="one JSON object per asset")
     assets.set_defaults(func=_assets)
+
+    parts = asub.add_parser("parts", help="render assets and write a PNG of their part labels per asset (the "
+                                          "package's parts, or a geometric rule's), without the backbone")
+    parts.add_argument("--source", action="append", metavar="NAME")
+    parts.add_argument("--source-option", action="append", default=[], metavar="[SOURCE.]KEY=VALUE")
+    parts.add_argument("--only", action="append", default=[], metavar="TEXT")
+    parts.add_argument("--part-labeller", default="auto")
+    parts.add_argument("--part-labeller-option", action="append", default=[], metavar="KEY=VALUE")
+    parts.add_argument("--views", type=int, default=6)
+    parts.add_argument("--size", type=int, default=320)
+    parts.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
+    parts.set_defaults(func=_parts)
+
+    remap = asub.add_parser("remap", help="recompute a dataset's maps with another similarity from its stored "
+                                          "features (resumable, atomic per object; no backbone)")
+    remap.add_argument("dir", type=Path, help="dataset folder")
+    remap.add_argument("--similarity", choices=SIMILARITIES, required=True)
+    remap.add_argument("--no-progress", action="store_true")
+    remap.set_defaults(func=_remap)
+
+    stats = asub.add_parser("stats", help="what a dataset holds, by source and category")
+    stats.add_argument("dir", type=Path, help="dataset folder")
+    stats.add_argument("--json", action="store_true")
+    stats.set_defaults(func=_stats)
 
 
 def parse_options(pairs: list[str], what: str) -> dict:
@@ -139,17 +172,22 @@ def _annotate(args) -> int:
     reg = registry()
     for kind, name in (("vlm", args.vlm), ("clusterer", args.clusterer), ("view-selector", args.view_selector)):
         reg.get(kind, name)
+    _check_part_labeller(args.part_labeller)
     config = AnnotateConfig(
         vlm=args.vlm, vlm_options=parse_options(args.vlm_option, "--vlm-option"),
         clusterer=args.clusterer, clusterer_options=parse_options(args.clusterer_option, "--clusterer-option"),
         view_selector=args.view_selector,
         view_selector_options=parse_options(args.view_selector_option, "--view-selector-option"),
-        views=args.views, size=args.size, feature_side=args.feature_side,
+        part_labeller=args.part_labeller,
+        part_labeller_options=parse_options(args.part_labeller_option, "--part-labeller-option"),
+        similarity=args.similarity, views=args.views, size=args.size, feature_side=args.feature_side,
         bundle=str(args.bundle) if args.bundle else None, threads=args.threads)
     # build each plugin once here, so that bad options fail before any work starts
     reg.create("vlm", config.vlm, config.vlm_options)
     reg.create("clusterer", config.clusterer, config.clusterer_options)
     reg.create("view-selector", config.view_selector, config.view_selector_options)
+    if config.part_labeller not in ("auto", "off"):
+        reg.create("part-labeller", config.part_labeller, config.part_labeller_options)
     assets, notes = source_assets(args.source, args.source_option)
     for note in notes:
         print(note, file=sys.stderr)
@@ -189,7 +227,7 @@ def _list(args) -> int:
     from .registry import registry
 
     reg = registry()
-    for kind in ("source", "vlm", "clusterer", "view-selector"):
+    for kind in ("source", "vlm", "clusterer", "view-selector", "part-labeller"):
         print(f"{kind}:")
         for name in reg.names(kind):
             cls = reg.get(kind, name)
@@ -222,4 +260,85 @@ def _assets(args) -> int:
                      if args.parts and "error" not in row else (f"  ERROR {row['error']}" if "error" in row else ""))
             print(f"{a.id:42s} {a.category:22s} {a.licence[:40]}{extra}")
     print(f"{len(assets)} assets, {len({a.category for a in assets})} categories", file=sys.stderr)
+    return 0
+
+
+def _check_part_labeller(name: str) -> None:
+    if name not in ("auto", "off"):
+        from .registry import registry
+
+        registry().get("part-labeller", name)
+
+
+def _parts(args) -> int:
+    from tqdm import tqdm
+
+    from ..errors import UADError
+    from .geometry import label_views
+    from .pipeline import AnnotateConfig, part_labeller_for
+    from .render import render_views
+    from .scene import load_scene
+    from .sheet import parts_sheet
+
+    _check_part_labeller(args.part_labeller)
+    config = AnnotateConfig(part_labeller=args.part_labeller,
+                            part_labeller_options=parse_options(args.part_labeller_option, "--part-labeller-option"))
+    assets, notes = source_assets(args.source, args.source_option)
+    for note in notes:
+        print(note, file=sys.stderr)
+    if args.only:
+        assets = [a for a in assets if any(t in a.id or t in a.category for t in args.only)]
+    if not assets:
+        raise ConfigError("no assets")
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = 0
+    for asset in tqdm(assets, desc="parts", unit="obj"):
+        try:
+            scene = load_scene(asset)
+            labeller = None if scene.named_parts else part_labeller_for(asset.category, config)
+            if not scene.named_parts and labeller is None:
+                tqdm.write(f"{asset.id}: not split, and no part rule for {asset.category!r}")
+                continue
+            views = render_views(scene, args.views, args.size)
+            names, source = scene.parts, "asset"
+            if labeller:
+                views, _ = label_views(views, labeller, asset.category)
+                names, source = labeller.parts_for(asset.category), f"geometry:{labeller.name}"
+        except UADError as e:
+            tqdm.write(f"{asset.id}: {e}")
+            continue
+        sheet = parts_sheet(f"{asset.id} ({asset.category}; parts from {source})", views.rgb, views.part, names)
+        sheet.save(args.out / f"{asset.slug}.png")
+        written += 1
+    print(f"{written} part sheets written to {args.out}")
+    return 0
+
+
+def _remap(args) -> int:
+    from .remap import remap
+
+    summary = remap(args.dir, args.similarity, progress=not args.no_progress)
+    print(summary.text())
+    return 2 if summary.failed and not summary.done and not summary.skipped else 0
+
+
+def _stats(args) -> int:
+    from .dataset import folder_stats
+
+    if not (args.dir / "objects").is_dir():
+        raise ConfigError(f"{args.dir} is not an annotation folder (no objects/)")
+    stats = folder_stats(args.dir)
+    if args.json:
+        print(json.dumps(stats, indent=1))
+        return 0
+    cols = ("objects", "categories", "instructions", "distinct_instructions", "views", "triples")
+    head = "| group | " + " | ".join(c.replace("_", " ") for c in cols) + " |"
+    print(head + "\n|" + "---|" * (len(cols) + 1))
+    print("| **total** | " + " | ".join(str(stats["total"][c]) for c in cols) + " |")
+    for title, key in (("source", "by_source"), ("parts from", "by_part_source"), ("category", "by_category")):
+        for name, row in stats[key].items():
+            print(f"| {title}: {name} | " + " | ".join(str(row[c]) for c in cols) + " |")
+    print(f"maps: {', '.join(stats['similarities']) or '-'}; failed: {stats['failed']}")
+    for reason, n in stats["failures"].items():
+        print(f"  {n:4d}  {reason}")
     return 0

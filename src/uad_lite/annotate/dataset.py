@@ -6,9 +6,12 @@ Layout (see docs/annotation.md)::
     OUT/summary.json                 the last run's summary
     OUT/objects/SLUG/meta.json       asset, cameras, regions, instructions (written last: the object is done)
     OUT/objects/SLUG/points.npz      points, part/link/region labels, PCA features
+    OUT/objects/SLUG/features.npz    the points' fused backbone features (float16), to recompute maps
+    OUT/objects/SLUG/pixels.npz      per view, the nearest point of each foreground pixel
     OUT/objects/SLUG/overlay.png     the view the VLM saw, coloured by region
     OUT/objects/SLUG/views/NN_{rgb,depth,mask,parts,regions}.png
-    OUT/objects/SLUG/maps/iJJ_vNN.png  affordance of instruction JJ in view NN, 16-bit
+    OUT/objects/SLUG/maps/iJJ_vNN.png  affordance of instruction JJ in view NN, 16-bit (the folder is
+                                     named in meta.json: `annotate remap` writes maps.SIMILARITY/)
     OUT/failed/SLUG.json             why an object failed
 
 An object folder is built under ``OUT/.partial`` and renamed into place in one step, so a killed run
@@ -31,7 +34,7 @@ from PIL import Image
 from ..errors import ConfigError
 
 FORMAT = "uad-lite-annotations"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # 2: fused features stored, the maps' similarity recorded
 MAP_SCALE = 65535          # maps are stored as round(value * MAP_SCALE) in 16-bit PNGs
 OBJECTS, FAILED, PARTIAL, MANIFEST = "objects", "failed", ".partial", "manifest.jsonl"
 
@@ -168,6 +171,8 @@ class AnnotationItem:
     camera: Camera
     depth_scale: float
     files: dict = field(hash=False, compare=False)
+    similarity: str = "cosine"       # how the map was made (see uad_lite.annotate.similarity)
+    part_source: str | None = None   # "asset" (the package's part names), "geometry:RULE", or None
 
     def path(self, key: str) -> Path:
         """Absolute path of one of the item's files: rgb, depth, mask, parts, regions, map."""
@@ -240,6 +245,10 @@ class AnnotationDataset:
     def categories(self) -> list[str]:
         return sorted({i.category for i in self.items})
 
+    def similarities(self) -> list[str]:
+        """The similarities the maps were made with (one, unless objects were remapped apart)."""
+        return sorted({i.similarity for i in self.items})
+
     def instructions(self) -> list[str]:
         return sorted({i.instruction for i in self.items})
 
@@ -263,6 +272,15 @@ class AnnotationDataset:
         return (self.subset(lambda i: getattr(i, key) not in held), self.subset(lambda i: getattr(i, key) in held))
 
 
+def map_similarity(meta: dict) -> str:
+    """The similarity an object's maps were made with (format 1 datasets: raw cosine)."""
+    return meta.get("maps", {}).get("similarity", "cosine")
+
+
+def part_source(meta: dict) -> str | None:
+    return meta.get("part_source", "asset" if meta.get("named_parts") else None)
+
+
 def _items(root: Path, meta: dict) -> list[AnnotationItem]:
     cam = meta["camera"]
     intrinsics = np.asarray(cam["intrinsics"], float)
@@ -276,5 +294,67 @@ def _items(root: Path, meta: dict) -> list[AnnotationItem]:
                 root, meta["id"], meta["slug"], meta["category"], meta["source"], meta["licence"], i,
                 ins["text"], ins["index"], ins["part"], tuple(meta["parts"]),
                 Camera(intrinsics, np.asarray(view["cam_to_world"], float), cam["width"], cam["height"]),
-                float(cam["depth_scale"]), files))
+                float(cam["depth_scale"]), files, map_similarity(meta), part_source(meta)))
     return out
+
+
+# -- an object's stored arrays (to recompute its maps) ------------------------------------------------
+
+def pixel_points(folder: Path, meta: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per view, the foreground pixels' (rows, cols) and the index of each one's nearest point, as
+    the maps were projected when the object was annotated."""
+    folder = Path(folder)
+    info = meta.get("pixels")
+    if not info or not (folder / info["file"]).is_file():
+        raise ConfigError(f"{meta['id']}: stored without its pixel-to-point index (dataset format "
+                          f"{meta.get('format_version', 1)}); annotate it again to recompute its maps")
+    out = []
+    with np.load(folder / info["file"]) as data:
+        for view in meta["views"]:
+            rows, cols = np.nonzero(np.asarray(Image.open(folder / view["mask"])) > 0)
+            out.append((rows, cols, data[f"v{view['index']:02d}"].astype(np.int64)))
+    return out
+
+
+def load_features(folder: Path, meta: dict) -> np.ndarray:
+    """The object's fused point features (N x C float32); ConfigError for objects stored without them."""
+    info = meta.get("features")
+    if not info or not (Path(folder) / info["file"]).is_file():
+        raise ConfigError(f"{meta['id']}: stored without its fused features (dataset format "
+                          f"{meta.get('format_version', 1)}); annotate it again to recompute its maps")
+    with np.load(Path(folder) / info["file"]) as data:
+        return data["features"].astype(np.float32)
+
+
+# -- what a folder holds ------------------------------------------------------------------------------
+
+def folder_stats(root: str | os.PathLike) -> dict:
+    """Counts of an annotation folder: in total and by source, category and part source (objects,
+    categories, (object, instruction) pairs, distinct instructions, views, triples), and the failures
+    by reason."""
+    root = Path(root)
+    metas = list(finished_metas(root))
+
+    def count(group: list[dict]) -> dict:
+        return {"objects": len(group), "categories": len({m["category"] for m in group}),
+                "instructions": sum(len(m["instructions"]) for m in group),
+                "distinct_instructions": len({i["text"] for m in group for i in m["instructions"]}),
+                "views": sum(len(m["views"]) for m in group),
+                "triples": sum(len(m["instructions"]) * len(m["views"]) for m in group)}
+
+    def by(key) -> dict:
+        groups: dict[str, list[dict]] = {}
+        for m in metas:
+            groups.setdefault(str(key(m)), []).append(m)
+        return {k: count(v) for k, v in sorted(groups.items())}
+
+    failures: dict[str, int] = {}
+    for path in sorted((root / FAILED).glob("*.json")):
+        try:
+            reason = json.loads(path.read_text())["reason"]
+        except (OSError, ValueError, KeyError):
+            reason = "unreadable failure record"
+        failures[reason] = failures.get(reason, 0) + 1
+    return {"total": count(metas), "by_source": by(lambda m: m["source"]), "by_category": by(lambda m: m["category"]),
+            "by_part_source": by(part_source), "similarities": sorted({map_similarity(m) for m in metas}),
+            "failed": sum(failures.values()), "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1]))}

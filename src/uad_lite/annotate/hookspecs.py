@@ -10,6 +10,10 @@ classes. Every class has a unique ``name`` and takes its options as keyword argu
   Chat APIs subclass :class:`uad_lite.annotate.vlm.ChatProvider` and implement only ``complete``.
 - clusterers: ``cluster(points: N x 3 array, max_clusters: int) -> N labels``.
 - view selectors: ``rank(views, labels_per_view, category) -> list[int]`` (best view first).
+- part labellers (parts from geometric rules, for assets their package did not split):
+  ``applies_to(category) -> bool``, ``parts_for(category) -> list[str]``,
+  ``fit(surface, category) -> dict`` (JSON-able parameters) and ``label(surface, params) -> N`` indices
+  into ``parts_for(category)``; see :mod:`uad_lite.annotate.geometry`.
 
 Third-party packages register a module under the entry-point group ``uad_lite.annotate``::
 
@@ -46,3 +50,7 @@ class AnnotateSpec:
     @hookspec
     def uad_lite_view_selectors(self) -> list[type]:
         """View selector classes (``name``, ``rank(views, labels, category)``)."""
+
+    @hookspec
+    def uad_lite_part_labellers(self) -> list[type]:
+        """Part labeller classes (``name``, ``applies_to``, ``parts_for``, ``fit``, ``label``)."""

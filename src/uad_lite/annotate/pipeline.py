@@ -20,9 +20,10 @@ import numpy as np
 from ..errors import ConfigError, ProviderError, UADError
 from . import dataset as ds
 from .assets import Asset
+from .similarity import DEFAULT_SIMILARITY, affordance_scores, check_similarity
 
 SECRET_WORDS = ("key", "token", "secret", "password")
-STAGES = ("load", "render", "backbone", "fusion", "clustering", "vlm", "maps", "write")
+STAGES = ("load", "render", "parts", "backbone", "fusion", "clustering", "vlm", "maps", "write")
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,10 @@ class AnnotateConfig:
 
     `feature_side` caps the longest side of the backbone's input (the runtime's Preprocess
     `max_side`): 448 gives a 32 x 32 patch grid on the 448-pixel views. `mu` is the depth-agreement
-    threshold of fusion as a fraction of the object's bounding radius.
+    threshold of fusion as a fraction of the object's bounding radius. `similarity` makes the maps
+    (:mod:`uad_lite.annotate.similarity`). `part_labeller` names the parts of assets that their package
+    did not split from geometric rules: ``auto`` picks the rule for the category (if any), ``off``
+    never, any other value is a labeller's name used for every unsplit asset.
     """
 
     vlm: str = "parts"
@@ -40,6 +44,9 @@ class AnnotateConfig:
     clusterer_options: dict = field(default_factory=dict)
     view_selector: str = "coverage"
     view_selector_options: dict = field(default_factory=dict)
+    part_labeller: str = "auto"
+    part_labeller_options: dict = field(default_factory=dict)
+    similarity: str = DEFAULT_SIMILARITY
     views: int = 14
     size: int = 448
     feature_side: int = 448
@@ -54,13 +61,14 @@ class AnnotateConfig:
         """The settings as a dict fit to be written down: secrets (api keys, tokens) left out."""
         d = asdict(self)
         d.pop("threads")
-        for key in ("vlm_options", "view_selector_options", "clusterer_options"):
+        for key in ("vlm_options", "view_selector_options", "clusterer_options", "part_labeller_options"):
             d[key] = {k: v for k, v in d[key].items() if not any(w in k.lower() for w in SECRET_WORDS)}
         return d
 
     def __post_init__(self):
         if self.views < 1 or self.size < 32 or self.feature_side < 14 or self.max_points < 10 or self.mu <= 0:
             raise ConfigError("need views >= 1, size >= 32, feature_side >= 14, max_points >= 10 and mu > 0")
+        check_similarity(self.similarity)
 
 
 @dataclass
@@ -86,6 +94,21 @@ def _plugin(kind: str, name: str, options: dict):
     if key not in _PLUGINS:
         _PLUGINS[key] = registry().create(kind, name, options)
     return _PLUGINS[key]
+
+
+def part_labeller_for(category: str, config: AnnotateConfig):
+    """The part labeller for an unsplit asset of `category` under `config` (None: no rule applies)."""
+    from .registry import registry
+
+    if config.part_labeller == "off":
+        return None
+    if config.part_labeller != "auto":
+        return _plugin("part-labeller", config.part_labeller, config.part_labeller_options)
+    for name in registry().names("part-labeller"):
+        labeller = _plugin("part-labeller", name, {})
+        if labeller.applies_to(category):
+            return labeller
+    return None
 
 
 def annotate_object(asset: Asset, config: AnnotateConfig, out: str | os.PathLike) -> ObjectResult:
@@ -122,6 +145,7 @@ def annotate_object(asset: Asset, config: AnnotateConfig, out: str | os.PathLike
 def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, state: dict) -> dict:
     from .. import load
     from .fusion import PixelIndex, fuse_features, point_cloud
+    from .geometry import label_views
     from .regions import cluster_links, colour_names, overlay, reduce_features
     from .render import render_views
     from .scene import load_scene
@@ -134,12 +158,20 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
     provider = _plugin("vlm", config.vlm, config.vlm_options)
     with stage("load"):
         scene = load_scene(asset)
-        skip = getattr(provider, "skip_reason", lambda *a: None)(asset, scene.named_parts)
+        labeller = None if scene.named_parts else part_labeller_for(asset.category, config)
+        part_names = labeller.parts_for(asset.category) if labeller else scene.parts
+        named_parts = part_names if labeller else scene.named_parts
+        skip = getattr(provider, "skip_reason", lambda *a: None)(asset, named_parts)
         if skip:
             raise ProviderError(skip)
         model = load(config.bundle, num_threads=config.threads)
     with stage("render"):
         views = render_views(scene, config.views, config.size)
+    part_labels = None
+    if labeller:
+        with stage("parts"):
+            views, params = label_views(views, labeller, asset.category, config.seed)
+            part_labels = {"name": labeller.name, "params": params}
     with stage("backbone"):
         pre = replace(model.preprocess, max_side=config.feature_side)
         grids = [model.features(rgb, preprocess=pre).features[0] for rgb in views.rgb]
@@ -151,10 +183,11 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
         keep = seen > 0
         if keep.sum() < 10:
             raise UADError(f"fusion: only {int(keep.sum())} points agree with the depth of any view")
-        xyz, fused, seen = cloud.xyz[keep], fused[keep], seen[keep]
+        # stored as float16; the maps are made from the stored values, so `annotate remap` reproduces them
+        xyz, fused, seen = cloud.xyz[keep], fused[keep].astype(np.float16), seen[keep]
         point_part, point_link = cloud.part[keep], cloud.link[keep]
     with stage("clustering"):
-        reduced = reduce_features(fused)
+        reduced = reduce_features(fused.astype(np.float32))
         clusterer = _plugin("clusterer", config.clusterer, config.clusterer_options)
         regions = cluster_links(reduced, point_link, clusterer)
         pixels = PixelIndex(views, xyz)
@@ -164,8 +197,8 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
         best = int(selector.rank(views, region_images, asset.category)[0])
         shown = np.asarray(overlay(views.rgb[best], region_images[best], alpha=1.0))
     with stage("vlm"):
-        request = RegionRequest(asset, asset.category, views.rgb[best], shown, colours, scene.named_parts,
-                                point_part if scene.named_parts else None, regions)
+        request = RegionRequest(asset, asset.category, views.rgb[best], shown, colours, named_parts,
+                                point_part if named_parts else None, regions)
         answer = provider.propose(request)
         by_colour = {c: r for r, c in enumerate(colours)}
         pairs = [(text, colour, by_colour[colour]) for text, colour in answer.items() if colour in by_colour]
@@ -173,18 +206,16 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
             raise ProviderError(f"{config.vlm}: the answer names no region of this object")
         usage = dict(getattr(provider, "last_usage", {}) or {})
     with stage("maps"):
-        norm = fused / np.maximum(np.linalg.norm(fused, axis=1, keepdims=True), 1e-12)
+        features = fused.astype(np.float32)
         instructions, maps = [], []
         for j, (text, colour, region) in enumerate(pairs):
-            ref = fused[regions == region].mean(0)
-            ref /= max(float(np.linalg.norm(ref)), 1e-12)
-            score = np.clip(norm @ ref, 0.0, 1.0).astype(np.float32)
+            score = affordance_scores(features, regions == region, config.similarity)
             maps.append([pixels.image(i, score, background=0.0) for i in range(len(views))])
             target = getattr(provider, "target_part", None)
             part = target(text, request) if target else None
             in_region = regions == region
-            shares = {scene.parts[p]: round(float((point_part[in_region] == p).mean()), 4)
-                      for p in np.unique(point_part[in_region])} if scene.named_parts else {}
+            shares = {part_names[p]: round(float((point_part[in_region] == p).mean()), 4)
+                      for p in np.unique(point_part[in_region])} if named_parts else {}
             instructions.append({"index": j, "text": text, "colour": colour, "region": int(region),
                                  "part": part, "region_parts": shares})
     with stage("write"):
@@ -207,13 +238,18 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
         writer.png("overlay.png", shown)
         writer.npz("points.npz", xyz=xyz.astype(np.float32), part=point_part, link=point_link,
                    region=regions.astype(np.int16), pca=reduced, views_seen=seen.astype(np.int16))
+        writer.npz("features.npz", features=fused)
+        index_type = np.uint16 if len(xyz) <= np.iinfo(np.uint16).max else np.uint32
+        writer.npz("pixels.npz", **{f"v{i:02d}": n.astype(index_type) for i, n in enumerate(pixels.nearest)})
         h, w = views.size
         meta = {
             "format": ds.FORMAT, "format_version": ds.FORMAT_VERSION,
             "id": asset.id, "slug": asset.slug, "category": asset.category, "source": asset.source,
             "licence": asset.licence, "origin": asset.origin,
             "asset": {**asset.to_dict(), "mesh_files": scene.mesh_files, "link_meshes": scene.link_meshes},
-            "parts": scene.parts, "named_parts": scene.named_parts, "links": scene.links,
+            "parts": part_names, "named_parts": named_parts, "links": scene.links,
+            "part_source": "asset" if scene.named_parts else (f"geometry:{labeller.name}" if labeller else None),
+            "part_labeller": part_labels,
             "camera": {"intrinsics": views.intrinsics.tolist(), "width": w, "height": h, "depth_scale": depth_scale,
                        "convention": "OpenCV camera axes; cam_to_world maps camera to world coordinates"},
             "views": view_meta,
@@ -223,6 +259,10 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
             "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer, "usage": usage},
             "instructions": instructions,
             "points": {"count": int(len(xyz)), "file": "points.npz"},
+            "features": {"file": "features.npz", "dtype": "float16", "dims": int(fused.shape[1])},
+            "pixels": {"file": "pixels.npz",
+                       "content": "per view vNN: the nearest point of each foreground pixel, in row-major order"},
+            "maps": {"similarity": config.similarity, "folder": "maps"},
             "settings": config.public(),
             "backbone": {"bundle": str(model.bundle.path), "name": model.bundle.manifest["backbone"]["name"],
                          "grid": list(grids[0].shape[1:])},

@@ -20,12 +20,14 @@ BUILTIN_PLUGINS = (
     "uad_lite.plugins.parts",
     "uad_lite.plugins.clusterers",
     "uad_lite.plugins.views",
+    "uad_lite.plugins.part_labellers",
 )
 KINDS = {
     "source": "uad_lite_asset_sources",
     "vlm": "uad_lite_vlm_providers",
     "clusterer": "uad_lite_clusterers",
     "view-selector": "uad_lite_view_selectors",
+    "part-labeller": "uad_lite_part_labellers",
 }
 
 

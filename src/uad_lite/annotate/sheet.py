@@ -11,7 +11,7 @@ from PIL import Image, ImageDraw, ImageFont
 from ..errors import ConfigError
 from ..maps import heat_overlay
 from . import dataset as ds
-from .regions import overlay
+from .regions import COLOUR_NAMES, overlay
 
 THUMB = 160
 LABEL = 22
@@ -30,27 +30,48 @@ def find_object(root: Path, name: str) -> Path:
 
 
 def contact_sheet(folder: Path, max_views: int | None = None) -> Image.Image:
-    """A PNG-ready image: row 1 the views, row 2 their regions, then one row per instruction."""
+    """A PNG-ready image: the views, their regions, their parts (when known), then one row per
+    instruction with its map."""
     meta = json.loads((folder / "meta.json").read_text())
     views = meta["views"][:max_views] if max_views else meta["views"]
-    font = ImageFont.load_default(size=14)
-
-    def thumb(img: Image.Image) -> Image.Image:
-        return img.resize((THUMB, THUMB), Image.BILINEAR)
-
     rgbs = [np.asarray(Image.open(folder / v["rgb"]).convert("RGB")) for v in views]
     rows = [("views", [thumb(Image.fromarray(r)) for r in rgbs])]
     regions = [np.asarray(Image.open(folder / v["regions"]), np.int64) - 1 for v in views]
     legend = ", ".join(meta["regions"]["colours"])
     rows.append((f"regions ({meta['regions']['count']}): {legend}", [thumb(overlay(r, g, 0.7)) for r, g in zip(rgbs, regions)]))
+    if meta.get("named_parts"):
+        parts = [np.asarray(Image.open(folder / v["parts"]), np.int64) - 1 for v in views]
+        source = meta.get("part_source") or "asset"
+        rows.append((f"parts ({source}): {part_legend(meta['parts'])}",
+                     [thumb(overlay(r, p, 0.7)) for r, p in zip(rgbs, parts)]))
     for ins in meta["instructions"]:
         maps = [np.asarray(Image.open(folder / ins["maps"][v["index"]]), np.float32) / ds.MAP_SCALE for v in views]
         label = f'"{ins["text"]}" -> {ins["colour"]}' + (f' (part: {ins["part"]})' if ins.get("part") else "")
         rows.append((label, [thumb(heat_overlay(r, m)) for r, m in zip(rgbs, maps)]))
-    width = THUMB * len(views)
+    return _grid(f"{meta['id']}  ({meta['category']}, {meta['source']}, {meta['licence']})", rows)
+
+
+def part_legend(parts: list[str]) -> str:
+    """"outside = Red, inside = Green, ...": the colour each part has in part overlays."""
+    return ", ".join(f"{p} = {c}" for p, c in zip(parts, COLOUR_NAMES))
+
+
+def parts_sheet(title: str, rgbs: np.ndarray, parts: np.ndarray, names: list[str]) -> Image.Image:
+    """Views and their part labels (-1 background, i = names[i]) coloured with the palette."""
+    return _grid(title, [("views", [thumb(Image.fromarray(r)) for r in rgbs]),
+                         (f"parts: {part_legend(names)}", [thumb(overlay(r, p, 0.7)) for r, p in zip(rgbs, parts)])])
+
+
+def thumb(img: Image.Image) -> Image.Image:
+    return img.resize((THUMB, THUMB), Image.BILINEAR)
+
+
+def _grid(title: str, rows: list[tuple[str, list[Image.Image]]]) -> Image.Image:
+    font = ImageFont.load_default(size=14)
+    width = THUMB * max(len(images) for _, images in rows)
     sheet = Image.new("RGB", (width, LABEL + len(rows) * (THUMB + LABEL)), "white")
     draw = ImageDraw.Draw(sheet)
-    draw.text((4, 3), f"{meta['id']}  ({meta['category']}, {meta['source']}, {meta['licence']})", fill="black", font=font)
+    draw.text((4, 3), title, fill="black", font=font)
     y = LABEL
     for label, images in rows:
         draw.text((4, y + 3), label, fill="black", font=font)

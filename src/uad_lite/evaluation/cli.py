@@ -37,6 +37,8 @@ def add_parser(sub) -> None:
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the figure sample (default 0)")
     p.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
+    p.add_argument("--precision", choices=("fp32", "int8"), help="the model's backbone precision (default: fp32)")
+    p.add_argument("--max-side", type=int, metavar="PX", help="the model's cap on the longest side (default: the bundle's)")
     p.set_defaults(func=_eval)
 
 
@@ -66,7 +68,8 @@ def _eval(args) -> int:
     _check_options(args)
     dataset = open_dataset(args.dataset, args.text_field)
     protocol = protocol_for(dataset, args.protocol)
-    model = None if args.model == "none" else load(args.model, num_threads=args.threads)
+    model = None if args.model == "none" else load(args.model, num_threads=args.threads, precision=args.precision,
+                                                   max_side=args.max_side)
     baselines = args.baseline
     if baselines is not None and "none" in baselines:
         if baselines != ["none"]:

@@ -49,7 +49,8 @@ def run_signature(dataset, protocol: Protocol, model: Model | None, methods: lis
     if model is not None:
         manifest = (model.bundle.path / "manifest.json").read_bytes()
         signature["model"] = {"name": model.bundle.name, "path": str(model.bundle.path.resolve()),
-                              "manifest_sha256": hashlib.sha256(manifest).hexdigest()}
+                              "manifest_sha256": hashlib.sha256(manifest).hexdigest(),
+                              "precision": model.precision, "max_side": model.preprocess.max_side}
     return signature
 
 

@@ -39,6 +39,7 @@ class CacheConfig:
     canvas: tuple[int, int] = (336, 448)  # (height, width), 4:3 like most cameras
     objects: tuple[int, int] = (1, 4)     # objects per scene, inclusive range
     scale: tuple[float, float] = (0.3, 0.9)
+    augment: bool = True                  # False: one object per scene as rendered (the ablation baseline)
     negatives: int = 1                    # instructions of absent objects per scene (all-zero targets)
     slots: int = 8                        # instruction slots per scene
     threshold: float = 0.5
@@ -137,7 +138,7 @@ def build_cache(folder: str | os.PathLike, views: Sequence[ViewRef], splits: dic
     slot_path = folder / "slots.npy"
     slot_index = np.load(slot_path) if done else np.full((n, slots), -1, np.int32)
     scenes_log = (folder / "scenes.jsonl").read_text().splitlines()[:done]
-    composer = SceneComposer(backgrounds or Backgrounds(), config.canvas, config.scale)
+    composer = SceneComposer(backgrounds or Backgrounds(), config.canvas, config.scale, config.augment)
     previews = []
     bar = tqdm(total=n, initial=done, desc="feature cache", unit="scene", disable=not progress)
     for i in range(done, n):
@@ -186,7 +187,7 @@ def _plan(views: Sequence[ViewRef], splits: dict[str, str], config: CacheConfig,
         count = int(whole) + int(rng.random() < frac)
         pool = [k for k in by_split[split] if views[k].object_id != v.object_id]
         for _ in range(count):
-            extra = int(rng.integers(config.objects[0], config.objects[1] + 1)) - 1 if pool else 0
+            extra = int(rng.integers(config.objects[0], config.objects[1] + 1)) - 1 if pool and config.augment else 0
             others = list(rng.choice(pool, size=min(extra, len(pool)), replace=False)) if extra else []
             plan.append({"views": [j, *map(int, others)], "split": split})
     order = rng.permutation(len(plan))

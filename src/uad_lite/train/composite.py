@@ -139,14 +139,20 @@ class SceneComposer:
     """
 
     def __init__(self, backgrounds: Backgrounds, size: tuple[int, int] = (336, 448),
-                 scale: tuple[float, float] = (0.3, 0.9)):
+                 scale: tuple[float, float] = (0.3, 0.9), augment: bool = True):
         self.backgrounds = backgrounds
         self.size = size
         self.scale = scale
+        self.augment = augment  # False: the baseline without augmentation, each view as rendered, centred
 
     def compose(self, views: list[ObjectView], rng: np.random.Generator, negatives: list[str] = ()) -> Scene:
         h, w = self.size
-        canvas = self.backgrounds.sample(self.size, rng).astype(np.uint8).copy()
+        if self.augment:
+            canvas = self.backgrounds.sample(self.size, rng).astype(np.uint8).copy()
+        else:
+            views = views[:1]
+            canvas = np.empty((h, w, 3), np.uint8)
+            canvas[:] = views[0].rgb[0, 0]  # the render's own background colour
         targets: dict[str, np.ndarray] = {}
         owner = np.full(self.size, -1, np.int32)     # which pasted object each pixel shows
         pasted: list[tuple[int, dict[str, np.ndarray]]] = []
@@ -156,19 +162,21 @@ class SceneComposer:
                 continue
             rgb, mask = view.rgb[box], view.mask[box]
             maps = {k: m[box] for k, m in view.maps.items()}
-            if rng.random() < 0.5:
+            if self.augment and rng.random() < 0.5:
                 rgb, mask = rgb[:, ::-1], mask[:, ::-1]
                 maps = {k: m[:, ::-1] for k, m in maps.items()}
             longest = max(rgb.shape[:2])
-            factor = rng.uniform(*self.scale) * h / longest
+            factor = (rng.uniform(*self.scale) if self.augment else 0.85) * h / longest
             oh, ow = max(2, int(rgb.shape[0] * factor)), max(2, int(rgb.shape[1] * factor))
             oh, ow = min(oh, h), min(ow, w)
-            rgb = np.asarray(Image.fromarray(_jitter(np.ascontiguousarray(rgb), rng)).resize((ow, oh), Image.BILINEAR))
+            rgb = np.asarray(Image.fromarray(np.ascontiguousarray(rgb)).resize((ow, oh), Image.BILINEAR))
+            if self.augment:
+                rgb = _jitter(rgb, rng)
             mask = np.asarray(Image.fromarray(np.ascontiguousarray(mask).astype(np.uint8) * 255)
                               .resize((ow, oh), Image.BILINEAR)) > 127
             maps = {k: np.asarray(Image.fromarray(np.ascontiguousarray(m, np.float32), mode="F")
                                   .resize((ow, oh), Image.BILINEAR)) for k, m in maps.items()}
-            y, x = rng.integers(0, h - oh + 1), rng.integers(0, w - ow + 1)
+            y, x = (rng.integers(0, h - oh + 1), rng.integers(0, w - ow + 1)) if self.augment else ((h - oh) // 2, (w - ow) // 2)
             region = (slice(y, y + oh), slice(x, x + ow))
             canvas[region][mask] = rgb[mask]
             owner[region][mask] = index
