@@ -1,9 +1,11 @@
-"""``parts``: an offline provider that reads the asset's part metadata instead of asking a VLM.
+"""``parts``: an offline provider that reads the asset's part labels instead of asking a VLM.
 
-For assets whose package splits them into named parts (a kettle's handle, a knife's blade, a
-microwave's door), each part with an entry in `TASKS` becomes one instruction from its template, and
-is mapped to the region (cluster) whose points overlap that part's points best (intersection over
-union). Nothing here looks at the images: the instructions are as good as the package's part names.
+The part labels are the package's (assets split into named parts: a kettle's handle, a knife's blade,
+a microwave's door) or, for unsplit assets of common categories, those of a geometric part labeller
+(:mod:`uad_lite.plugins.part_labellers`: a bowl's inside and rim, a bottle's cap). Each part with a
+template in `TASKS` / `CATEGORY_TASKS` becomes one instruction, mapped to the region (cluster) whose
+points overlap that part's points best (intersection over union). Nothing here looks at the images:
+the instructions are as good as the part labels.
 """
 
 from __future__ import annotations
@@ -37,7 +39,18 @@ TASKS = {
     "socket": "screw base of the {category} -- region to insert into the lamp socket",
     "screen": "screen of the {category} -- region to lift open",
     "window": "pane of the {category} -- region to push to slide it open",
+    # parts that the geometric labellers name
+    "inside": "inside of the {category} -- region to put things in",
+    "neck": "neck of the {category} -- region to grasp and pour",
+    "edge": "edge of the {category} -- region to grasp and lift",
+    "surface": "top surface of the {category} -- region to place things on",
+    "side": "side of the {category} -- region to grasp and hold",
+    "tip": "tip of the {category} -- region to press against the work",
+    "tube": "tube of the {category} -- region to squeeze",
 }
+FOOD = ("bowl", "pot", "pan", "saucepan", "wok", "ramekin", "casserole")
+DRINK = ("cup", "mug", "glass", "tumbler", "goblet", "beaker", "jug", "pitcher")
+BOXES = ("bin", "basket", "crate", "tray", "caddy", "drainer")
 # (words in the category, part) -> a template that fits that kind of object better.
 CATEGORY_TASKS = {
     (("door",), "door"): "panel of the {category} -- region to push open",
@@ -53,6 +66,20 @@ CATEGORY_TASKS = {
     (("faucet", "tap"), "spout"): "spout of the {category} -- region where the water comes out",
     (("scissors", "shears"), "handle"): "finger loops of the {category} -- region to hold and squeeze",
     (("laptop",), "top"): "screen of the {category} -- region to lift open",
+    (FOOD, "inside"): "inside of the {category} -- region to fill with food",
+    (DRINK, "inside"): "inside of the {category} -- region to pour liquid into",
+    (("vase",), "inside"): "inside of the {category} -- region to put flowers in",
+    (FOOD + ("jug", "pitcher"), "rim"): "rim of the {category} -- region to pour from",
+    (BOXES, "rim"): "rim of the {category} -- region to grasp and carry",
+    (("cup", "glass", "tumbler", "goblet", "beaker", "vase", "jar"), "outside"):
+        "outside of the {category} -- region to grasp and hold",
+    (("bottle", "flask"), "body"): "body of the {category} -- region to grasp and hold",
+    (("can", "tin"), "lid"): "lid of the {category} -- region to pull open",
+    (("plate", "saucer", "platter"), "surface"): "surface of the {category} -- region to put food on",
+    (("toothbrush",), "head"): "bristle head of the {category} -- region to brush the teeth with",
+    (("flashlight", "torch"), "head"): "head of the {category} -- region to point at what needs light",
+    (("spoon", "ladle"), "head"): "bowl of the {category} -- region to scoop with",
+    (("screwdriver",), "tip"): "tip of the {category} -- region to fit into the screw",
 }
 
 
@@ -81,7 +108,7 @@ class PartsProvider:
 
     def skip_reason(self, asset, parts: list[str]) -> str | None:
         if not parts:
-            return "parts: the asset is not split into named parts"
+            return "parts: the asset is not split into named parts (and no geometric part rule fits its category)"
         if not any(task_for(p, asset.category) for p in parts):
             return f"parts: no task template for its parts ({', '.join(parts)})"
         return None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from uad_lite.annotate.hookspecs import hookimpl
 
+from .adroit import AdroitSource
 from .folder import FolderSource
 from .kitchen import KitchenSource
 from .libero import LiberoSource
@@ -12,10 +13,8 @@ from .object_sim import ObjectSimSource
 from .pybullet import PybulletSource
 from .robosuite import RobosuiteSource
 
-OFFLINE = ("metaworld", "kitchen", "robosuite", "pybullet", "libero", "object_sim")
-
 
 @hookimpl
 def uad_lite_asset_sources():
-    return [MetaWorldSource, KitchenSource, RobosuiteSource, PybulletSource, LiberoSource, ObjectSimSource,
+    return [MetaWorldSource, KitchenSource, AdroitSource, RobosuiteSource, PybulletSource, LiberoSource, ObjectSimSource,
             FolderSource]

@@ -6,6 +6,13 @@ faucets with separate handles and knobs."""
 from __future__ import annotations
 
 import importlib.util
+import os
+import shutil
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+from uad_lite.bundle import home
 
 from ._base import PackageSource
 
@@ -45,7 +52,15 @@ OBJECTS = {
         "wooden_tray": "tray"}.items()},
     "custom_objects/libero_mug": "mug",
     "custom_objects/libero_mug_yellow": "mug",
+    # scene furniture (single meshes: they need a VLM provider)
+    **{f"scenes/{n}": c for n, c in {
+        "desk": "desk", "floor_lamp": "floor lamp", "fridge": "fridge", "living_room_table": "table",
+        "short_coffee_table": "coffee table", "coffee_table_seats": "seating set", "office_book_shelf": "bookshelf",
+        "plant": "potted plant"}.items()},
 }
+# models shipped zipped in the wheels, unpacked once into the cache: zip -> (name, xml in the zip, category, licence)
+ZIPPED = {"stable_scanned_objects/bowl.zip": ("ceramic_bowl", "bowl/bowl.xml", "bowl",
+                                             "CC-BY-4.0 (Google Scanned Objects, per its model.mtl)")}
 ARTICULATED = {
     "basin_faucet": "faucet", "faucet": "faucet", "flat_stove": "stove", "yellow_stove": "stove",
     "microwave": "microwave", "short_cabinet": "cabinet", "white_cabinet": "cabinet",
@@ -83,4 +98,26 @@ class LiberoSource(PackageSource):
             if (self.root / path).is_file():   # the five wheels share one folder
                 rename, rules = PARTS.get(stem, ({}, ()))
                 out.append(self.asset(stem, category, path, rename=tuple(rename.items()), part_rules=rules))
+        for rel, (name, xml, category, licence) in ZIPPED.items():
+            if (self.root / "assets" / rel).is_file():
+                folder = unpack(self.root / "assets" / rel, f"libero-{self.version()}")
+                asset = self.asset(name, category, f"assets/{rel}", licence=f"{licence}; {LICENCE}")
+                out.append(replace(asset, model=str(folder / xml), origin=f"{asset.origin} (unpacked: {xml})"))
         return out
+
+
+def unpack(archive: Path, tag: str) -> Path:
+    """The folder `archive` is unpacked into under uad-lite's home (``$UAD_LITE_HOME``, default
+    ~/.cache/uad-lite), unpacked once (into a temporary folder, then renamed)."""
+    folder = home() / "unpacked" / tag / archive.stem
+    if not folder.is_dir():
+        tmp = folder.with_name(f".{folder.name}.{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        with zipfile.ZipFile(archive) as z:
+            z.extractall(tmp)
+        tmp.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.replace(tmp, folder)
+        except OSError:                      # another process unpacked it first
+            shutil.rmtree(tmp, ignore_errors=True)
+    return folder
