@@ -1,4 +1,5 @@
-"""``uad-lite robot demos|expert|render``: record expert demonstrations, measure expert success, animate.
+"""``uad-lite robot demos|expert|render|train|eval|study``: expert demonstrations, success rates, animations,
+and the keyframe policies (train, evaluate, the generalisation study).
 
 Light at import time: the simulator is imported only when a command runs.
 """
@@ -41,6 +42,116 @@ def add_parser(sub) -> None:
     common(r)
     r.add_argument("--out", type=Path, required=True, help="output .gif")
     r.set_defaults(func=_render)
+
+    _add_policy_parsers(rsub, common)
+
+
+def _add_policy_parsers(rsub, common) -> None:
+    """``robot train``, ``robot eval`` and ``robot study``: the keyframe policies of `uad_lite.robot.policy`."""
+    obs_help = "observation: affordance, rgb, dinov2 or oracle"
+    t = rsub.add_parser("train", help="train a keyframe policy on 10 demonstrations (resumable)")
+    t.add_argument("--task", required=True, help="pour, open or insert")
+    t.add_argument("--obs", required=True, help=obs_help)
+    t.add_argument("--steps", type=int, default=None, help="optimiser steps (default 1500)")
+    t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
+                                              "10 are recorded there if it is empty)")
+    t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
+    t.add_argument("--bundle", type=Path, help="uad-lite bundle for affordance/dinov2 (default: the default bundle)")
+    t.add_argument("--json", action="store_true", help="print the training summary as JSON")
+    t.set_defaults(func=_train)
+
+    e = rsub.add_parser("eval", help="success rate of a trained policy over seeded episodes")
+    common(e)
+    e.add_argument("--obs", required=True, help=obs_help)
+    e.add_argument("--trials", type=int, default=15, help="episodes (default 15)")
+    e.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
+    e.add_argument("--bundle", type=Path, help="the bundle the policy was trained with (default: the default bundle)")
+    e.add_argument("--record", type=Path, help="JSON file of finished trials: a rerun continues from it")
+    e.add_argument("--json", action="store_true", help="print a JSON object with success_rate and outcomes")
+    e.set_defaults(func=_eval)
+
+    s = rsub.add_parser("study", help="train every policy and evaluate it in every setting; table and bar chart")
+    s.add_argument("--tasks", nargs="+", default=None, help="default: pour open insert")
+    s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle")
+    s.add_argument("--trials", type=int, default=15, help="episodes per (task, setting, observation) (default 15)")
+    s.add_argument("--out", type=Path, help="results folder (default $UAD_LITE_HOME/robot/study)")
+    s.add_argument("--chart", type=Path, help="also write the bar chart here (PNG)")
+    s.add_argument("--table", type=Path, help="also write the Markdown table here")
+    s.add_argument("--bundle", type=Path, help="uad-lite bundle (default: the default bundle)")
+    s.add_argument("--report-only", action="store_true", help="only rebuild the table and chart from the records")
+    s.set_defaults(func=_study)
+
+
+def _check_obs(names) -> None:
+    from .policy import check_observation
+
+    for name in names:
+        check_observation(name)
+
+
+def _train(args) -> int:
+    from .tasks import get_task
+
+    get_task(args.task)
+    _check_obs([args.obs])
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be at least 1, got {args.steps}")
+    from .policy.train import TrainConfig, train_policy
+
+    config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}))
+    result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
+                          config=config, progress=not args.json)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.task}-{args.obs}: {result['step']} steps on {result['samples']} keyframes of "
+              f"{result['episodes']} demos in {result['train_wall_s']:.0f} s; checkpoint {result['checkpoint']}")
+    return 0
+
+
+def _eval(args) -> int:
+    _check(args)
+    _check_obs([args.obs])
+    if args.trials < 1:
+        raise ConfigError(f"--trials must be at least 1, got {args.trials}")
+    from .policy.evaluate import evaluate_policy
+
+    result = evaluate_policy(args.task, args.setting, args.obs, trials=args.trials, seed=args.seed,
+                             checkpoint=args.checkpoint, bundle=args.bundle, record=args.record,
+                             progress=not args.json)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.task}/{args.setting}/{args.obs}: policy success {result['success_rate']:.0%} over "
+              f"{args.trials} episodes (seeds {args.seed}..{args.seed + args.trials - 1})")
+    return 0
+
+
+def _study(args) -> int:
+    from . import TASKS
+    from .tasks import get_task
+
+    tasks = args.tasks or list(TASKS)
+    for task in tasks:
+        get_task(task)
+    _check_obs(args.obs or [])
+    if args.trials < 1:
+        raise ConfigError(f"--trials must be at least 1, got {args.trials}")
+    if args.chart is not None and args.chart.suffix.lower() != ".png":
+        raise ConfigError(f"the chart is written as a PNG: give a .png path, got {args.chart}")
+    from .policy import OBSERVATIONS
+    from .policy.study import default_study_dir, run_study, write_report
+
+    out = args.out or default_study_dir()
+    if args.report_only:
+        report = write_report(out, args.trials, chart=args.chart, table=args.table)
+    else:
+        report = run_study(tasks, args.obs or list(OBSERVATIONS), trials=args.trials, out_dir=out,
+                           bundle=args.bundle, chart=args.chart, table=args.table)
+    print(report["table"], end="")
+    print(f"results in {report['out']}")
+    return 0
 
 
 def _check(args) -> None:

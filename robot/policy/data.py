@@ -1,0 +1,149 @@
+"""Demonstrations as training samples, and the cache of their affordance maps and DINOv2 features.
+
+A sample is one keyframe of one expert episode: the observation before it (encoded as in `observations`) and
+the action the expert took (target position, its rotation relative to the current TCP rotation as Euler
+angles, gripper command). Affordance maps and backbone features of every demo frame are computed once per
+bundle and cached beside the other robot files (``features/<bundle name>-<fingerprint>/<task>/``), one
+``.npz`` per episode written atomically, so training never runs the backbone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ... import errors
+from ..cameras import depth_to_world
+from ..demos import atomic_save_npz
+from . import robot_home
+from .observations import BackboneViews, bundle_fingerprint, geometry_channels, proprio_features, rotation_matrix, \
+    visual_input
+
+EULER = "yxz"  # for the demos' rotation changes the middle angle stays within 14 degrees: far from gimbal lock
+
+
+@dataclass
+class DemoSet:
+    """All keyframes of a task's demonstrations, stacked (N samples, V cameras)."""
+
+    visual: np.ndarray      # (N, V, Cv, h, w) float32 (dinov2: float16 features)
+    geom: np.ndarray        # (N, V, 4, H, W) float32
+    valid: np.ndarray       # (N, V, H, W) bool
+    proprio: np.ndarray     # (N, 11) float32
+    step: np.ndarray        # (N,) int64
+    target_pos: np.ndarray  # (N, 3) float32 metres
+    target_rot: np.ndarray  # (N, 3) float32 radians: Euler angles (EULER) of R_tcp^T R_target
+    target_grip: np.ndarray  # (N,) float32
+    episode: np.ndarray     # (N,) episode seed
+    cameras: list[str]
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+
+def episode_files(demos_dir: Path) -> list[Path]:
+    files = sorted(Path(demos_dir).glob("episode_*.npz"))
+    if not files:
+        raise errors.DatasetError(f"no demonstrations in {demos_dir} (record them with `uad-lite robot demos`)")
+    return files
+
+
+def _rgb_digest(rgb: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(rgb).tobytes()).hexdigest()[:16]
+
+
+def feature_cache_dir(bundle, task: str) -> Path:
+    return robot_home() / "features" / f"{bundle.name}-{bundle_fingerprint(bundle)}" / task
+
+
+def cached_backbone_views(files: list[Path], model, cache_dir: Path, progress: bool = True) -> list[dict]:
+    """Per episode: ``affordance`` (K, V, H, W) and ``dinov2`` (K, V, C, r, c), computed once and cached.
+
+    A cache file holds a digest of its episode's images, so re-recorded demonstrations are recomputed.
+    """
+    views = BackboneViews(model)
+    out = []
+    it = files
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(files, desc="affordance maps and features of the demos", unit="episode")
+    for f in it:
+        with np.load(f) as d:
+            rgb, instructions = d["rgb"], [str(s) for s in d["instruction"]]
+        digest = _rgb_digest(rgb)
+        path = Path(cache_dir) / f.name
+        if path.exists():
+            with np.load(path) as c:
+                if str(c["digest"]) == digest:
+                    out.append({"affordance": c["affordance"].astype(np.float32), "dinov2": c["dinov2"]})
+                    continue
+        per = [views(frame, text) for frame, text in zip(rgb, instructions)]
+        entry = {"affordance": np.stack([p["affordance"] for p in per]).astype(np.float16),
+                 "dinov2": np.stack([p["dinov2"] for p in per]).astype(np.float16)}
+        atomic_save_npz(path, **entry, digest=digest)
+        out.append({"affordance": entry["affordance"].astype(np.float32), "dinov2": entry["dinov2"]})
+    return out
+
+
+def rotation_target(proprio: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """Euler angles (EULER, radians) of the keyframe's rotation relative to the current TCP rotation."""
+    delta = rotation_matrix(proprio[3:7]).T @ Rotation.from_rotvec(action[3:6]).as_matrix()
+    return Rotation.from_matrix(delta).as_euler(EULER).astype(np.float32)
+
+
+def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path | None = None,
+               progress: bool = True) -> DemoSet:
+    """Every keyframe of the episodes in `demos_dir` as samples for observation type `obs`.
+
+    `model` (a uad-lite `Model`) is needed for ``affordance`` and ``dinov2``; `cache_dir` is where their maps
+    and features are cached (default: `feature_cache_dir`).
+    """
+    files = episode_files(demos_dir)
+    backbone = None
+    if obs in ("affordance", "dinov2"):
+        if model is None:
+            raise errors.ConfigError(f"the {obs} observation needs a uad-lite model (bundle)")
+        backbone = cached_backbone_views(files, model, cache_dir or feature_cache_dir(model.bundle, _task_of(files)),
+                                         progress=progress)
+    parts: dict[str, list] = {k: [] for k in ("visual", "geom", "valid", "proprio", "step", "target_pos",
+                                              "target_rot", "target_grip", "episode")}
+    cameras = None
+    for i, f in enumerate(files):
+        with np.load(f) as d:
+            names = [str(c) for c in d["cameras"]]
+            if cameras is None:
+                cameras = names
+            elif names != cameras:
+                raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
+            rgb, depth, masks = d["rgb"], d["depth"], d["part_mask"]
+            K, T = d["intrinsics"], d["extrinsics"]
+            proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
+        for k in range(len(action)):
+            xyz = np.stack([depth_to_world(depth[k, v], K[v], T[v]) for v in range(len(names))])
+            xyz[depth[k] == 0] = 0.0
+            geom, valid = geometry_channels(depth[k], xyz, low, high)
+            extra = {"dinov2": backbone[i]["dinov2"][k]} if obs == "dinov2" else \
+                {"affordance": backbone[i]["affordance"][k]} if obs == "affordance" else {}
+            vis = visual_input(obs, rgb=rgb[k], part_mask=masks[k], **extra)
+            parts["visual"].append(vis.astype(np.float16) if obs == "dinov2" else vis)
+            parts["geom"].append(geom)
+            parts["valid"].append(valid)
+            parts["proprio"].append(proprio_features(proprio[k], low, high))
+            parts["step"].append(k)
+            parts["target_pos"].append(action[k, :3].astype(np.float32))
+            parts["target_rot"].append(rotation_target(proprio[k], action[k]))
+            parts["target_grip"].append(np.float32(action[k, 6] >= 0.5))
+            parts["episode"].append(seed)
+    arrays = {k: np.stack(v) for k, v in parts.items()}
+    arrays["step"] = arrays["step"].astype(np.int64)
+    return DemoSet(**arrays, cameras=cameras)
+
+
+def _task_of(files: list[Path]) -> str:
+    with np.load(files[0]) as d:
+        return str(d["task"]) if "task" in d else Path(files[0]).parent.name

@@ -1,0 +1,145 @@
+"""Rollouts of a trained policy: success rate over seeded episodes of a task in one setting.
+
+Each trial resets the environment with its seed (seeds `seed` .. `seed + trials - 1`, a stream per setting that
+is disjoint from the demonstrations') and runs the policy's keyframes until the task's success check passes
+or the task's keyframe budget is spent. With a `record` file, each finished trial is saved at once (atomic
+rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ... import errors
+from . import check_observation, default_checkpoint
+from .observations import ObservationEncoder, bundle_fingerprint
+from .train import load_checkpoint
+
+
+class PolicyAgent:
+    """A trained checkpoint ready to act: environment observation -> keyframe action."""
+
+    def __init__(self, checkpoint: Path, bundle=None, threads: int = 2):
+        import torch
+
+        from .model import KeyframePolicy, PolicyConfig
+
+        torch.set_num_threads(threads)
+        self.path = Path(checkpoint)
+        state = load_checkpoint(self.path)
+        if not state["complete"]:
+            raise errors.ConfigError(f"{self.path} is unfinished (step {state['step']} of "
+                                     f"{state['train_config']['steps']}); rerun `uad-lite robot train` to finish it")
+        self.task, self.obs, self.cameras = state["task"], state["obs"], list(state["cameras"])
+        self.config = PolicyConfig.from_dict(state["model_config"])
+        self.policy = KeyframePolicy(self.config)
+        self.policy.load_state_dict(state["model"])
+        self.policy.eval()
+        self.summary = {"checkpoint": str(self.path), "trained_steps": state["step"],
+                        "train_wall_s": round(state["wall_s"], 1)}
+        uad_model = None
+        if self.obs in ("affordance", "dinov2"):
+            import uad_lite
+
+            uad_model = uad_lite.load(bundle, num_threads=threads)
+            if bundle_fingerprint(uad_model.bundle, self.obs) != state["bundle"]["fingerprint"]:
+                raise errors.ConfigError(
+                    f"{self.path} was trained on the maps of bundle {state['bundle']['name']} at "
+                    f"{state['bundle']['path']} (fingerprint {state['bundle']['fingerprint']}), not on "
+                    f"{uad_model.bundle.path}: pass that bundle or retrain")
+            self.summary["bundle"] = state["bundle"]
+        self.encoder = ObservationEncoder(self.obs, self.cameras, self.config.low, self.config.high, uad_model)
+        self._torch = torch
+
+    @property
+    def camera_size(self) -> tuple[int, int]:
+        return tuple(self.config.image_size)
+
+    def act(self, observation: dict) -> np.ndarray:
+        """The next keyframe [x, y, z, rotation vector, gripper] for an environment observation."""
+        from .model import decode_action
+
+        torch = self._torch
+        x = {k: torch.from_numpy(v) for k, v in self.encoder(observation).items()}
+        with torch.no_grad():
+            out = self.policy(self.policy.visual(x["visual"]), x["geom"], x["valid"], x["proprio"], x["step"])
+        return decode_action(out, observation["proprio"])
+
+
+def run_episode(env, agent: PolicyAgent, seed: int) -> dict:
+    """One trial: reset with `seed`, act until success or the keyframe budget; the outcome."""
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    success, keyframes, check = False, 0, {}
+    while True:
+        obs, _, terminated, truncated, info = env.step(agent.act(obs))
+        keyframes += 1
+        success, check = bool(info["success"]), info["check"]
+        if terminated or truncated:
+            break
+    return {"seed": seed, "success": success, "keyframes": keyframes, "check": check,
+            "wall_s": round(time.perf_counter() - t0, 2)}
+
+
+def _write_json(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: int = 0,
+                    checkpoint: Path | None = None, bundle=None, record: Path | None = None,
+                    progress: bool = False, threads: int = 2) -> dict:
+    """Success rate of the trained `obs` policy of `task` in `setting` over `trials` seeded episodes.
+
+    Returns ``{"task", "setting", "obs", "trials", "success_rate", "outcomes": [...], "checkpoint", ...}``.
+    """
+    from .. import make
+    from ..tasks import get_task
+
+    task_def = get_task(task)
+    if setting not in task_def.settings:
+        raise errors.ConfigError(f"task {task!r} has no setting {setting!r}; choose from {', '.join(task_def.settings)}")
+    check_observation(obs)
+    if trials < 1:
+        raise errors.ConfigError(f"trials must be at least 1, got {trials}")
+    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs)
+    agent = PolicyAgent(checkpoint, bundle=bundle, threads=threads)
+    if (agent.task, agent.obs) != (task, obs):
+        raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.obs} policy, not {task}-{obs}")
+    key = {"task": task, "setting": setting, "obs": obs, **agent.summary}
+    done: dict[int, dict] = {}
+    if record is not None and Path(record).is_file():
+        previous = json.loads(Path(record).read_text())
+        if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
+            done = {o["seed"]: o for o in previous["outcomes"]}
+    env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle")
+    seeds = range(seed, seed + trials)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=trials, desc=f"eval {task}/{setting}/{obs}", unit="trial")
+    outcomes = []
+    try:
+        for s in seeds:
+            if s not in done:
+                done[s] = run_episode(env, agent, s)
+                if record is not None:
+                    _write_json(Path(record), {**key, "outcomes": sorted(done.values(), key=lambda o: o["seed"])})
+            outcomes.append(done[s])
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(success=f"{np.mean([o['success'] for o in outcomes]):.0%}")
+    finally:
+        env.close()
+        if bar is not None:
+            bar.close()
+    return {**key, "trials": trials, "success_rate": sum(o["success"] for o in outcomes) / trials,
+            "outcomes": outcomes}

@@ -1,0 +1,152 @@
+"""The generalisation study: every (task, observation) policy trained, then evaluated in every setting.
+
+`run_study` trains what is not trained yet (resuming unfinished runs), evaluates every (task, setting,
+observation) with one record file per combination (``<out>/trials/<task>-<setting>-<obs>.json``; finished
+trials are kept, so a killed study loses none), and `write_report` turns the records into ``results.json``, a
+Markdown table (``table.md``) and a bar chart (``chart.png``: average success per setting, one bar per
+observation).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import TASKS
+from . import OBSERVATIONS, STUDY_SETTINGS, robot_home
+from .evaluate import _write_json, evaluate_policy
+from .train import TrainConfig, load_checkpoint, summary, train_policy
+
+NOVEL = ("instance", "category", "instruction")  # the settings the target averages over (with pose apart)
+
+
+def default_study_dir() -> Path:
+    return robot_home() / "study"
+
+
+def trial_record(out_dir: Path, task: str, setting: str, obs: str) -> Path:
+    return Path(out_dir) / "trials" / f"{task}-{setting}-{obs}.json"
+
+
+def run_study(tasks=TASKS, observations=OBSERVATIONS, settings=STUDY_SETTINGS, trials: int = 15, seed: int = 0,
+              out_dir: Path | None = None, bundle=None, train_config: TrainConfig | None = None,
+              chart: Path | None = None, table: Path | None = None, progress: bool = True) -> dict:
+    """Train and evaluate everything missing, then write the report; returns the report's summary."""
+    from ..tasks import get_task
+
+    out_dir = Path(out_dir) if out_dir is not None else default_study_dir()
+    for task in tasks:
+        for obs in observations:
+            train_policy(task, obs, bundle=bundle, config=train_config, progress=progress)
+            for setting in settings:
+                if setting in get_task(task).settings:
+                    evaluate_policy(task, setting, obs, trials=trials, seed=seed, bundle=bundle, progress=progress,
+                                    record=trial_record(out_dir, task, setting, obs))
+    return write_report(out_dir, trials, chart=chart, table=table)
+
+
+def _records(out_dir: Path) -> dict[tuple[str, str, str], dict]:
+    found = {}
+    for path in sorted((Path(out_dir) / "trials").glob("*.json")):
+        r = json.loads(path.read_text())
+        found[(r["task"], r["setting"], r["obs"])] = r
+    return found
+
+
+def _cell(r: dict | None, trials: int) -> str:
+    if r is None:
+        return "–"
+    done = r["outcomes"][:trials]
+    k = sum(o["success"] for o in done)
+    partial = "" if len(done) >= trials else f", {len(done)} of {trials} run"
+    return f"{k / len(done):.0%} ({k}/{len(done)}{partial})"
+
+
+def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, table: Path | None = None) -> dict:
+    """Summarise the study's records: ``results.json``, ``table.md``, ``chart.png`` in `out_dir` (and copies of
+    the table and chart at `table` / `chart`)."""
+    from ..tasks import get_task
+
+    out_dir = Path(out_dir)
+    records = _records(out_dir)
+    rate = {key: float(np.mean([o["success"] for o in r["outcomes"][:trials]])) for key, r in records.items()
+            if len(r["outcomes"]) >= trials}
+    observations = [o for o in OBSERVATIONS if any(k[2] == o for k in records)] or list(OBSERVATIONS)
+    lines = ["| task | setting | " + " | ".join(observations) + " |", "|---|---|" + "---|" * len(observations)]
+    for task in TASKS:
+        for setting in STUDY_SETTINGS:
+            if setting in get_task(task).settings:
+                cells = [_cell(records.get((task, setting, o)), trials) for o in observations]
+                lines.append(f"| {task} | {setting} | " + " | ".join(cells) + " |")
+    means: dict[str, dict[str, float | None]] = {}
+    for setting in STUDY_SETTINGS:
+        means[setting] = {}
+        for o in observations:
+            tasks = [t for t in TASKS if setting in get_task(t).settings]
+            vals = [rate.get((t, setting, o)) for t in tasks]
+            means[setting][o] = float(np.mean(vals)) if all(v is not None for v in vals) else None
+        cells = ["–" if means[setting][o] is None else f"**{means[setting][o]:.0%}**" for o in observations]
+        lines.append(f"| **mean** | {setting} | " + " | ".join(cells) + " |")
+    novel = {}
+    for o in observations:
+        vals = [means[s][o] for s in NOVEL]
+        novel[o] = float(np.mean(vals)) if all(v is not None for v in vals) else None
+    lines.append("| **mean** | instance, category, instruction | "
+                 + " | ".join("–" if novel[o] is None else f"**{novel[o]:.0%}**" for o in observations) + " |")
+
+    trainings = {}
+    for task in TASKS:
+        for o in observations:
+            path = robot_home() / "policies" / f"{task}-{o}.pt"
+            if path.is_file():
+                s = summary(load_checkpoint(path), path)
+                trainings[f"{task}-{o}"] = {k: s[k] for k in ("complete", "step", "steps", "samples", "train_wall_s",
+                                                              "feature_s", "bundle")}
+    result = {"trials": trials, "success": {f"{t}/{s}/{o}": v for (t, s, o), v in rate.items()},
+              "mean_per_setting": means, "mean_novel": novel, "trainings": trainings}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _write_json(out_dir / "results.json", result)
+    text = "\n".join(lines) + "\n"
+    for path in [out_dir / "table.md"] + ([Path(table)] if table else []):
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    for path in [out_dir / "chart.png"] + ([Path(chart)] if chart else []):
+        bar_chart(means, observations, trials, path)
+    return {**result, "table": text, "out": str(out_dir)}
+
+
+def bar_chart(means: dict, observations: list[str], trials: int, path: Path) -> None:
+    """Average success per setting (over the tasks that have it), one bar per observation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"affordance": "#d62728", "rgb": "#7f7f7f", "dinov2": "#1f77b4", "oracle": "#2ca02c"}
+    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=120)
+    width = 0.8 / len(observations)
+    x = np.arange(len(STUDY_SETTINGS))
+    for i, o in enumerate(observations):
+        vals = [means[s][o] for s in STUDY_SETTINGS]
+        heights = [0 if v is None else 100 * v for v in vals]
+        bars = ax.bar(x + (i - (len(observations) - 1) / 2) * width, heights, width, label=o,
+                      color=colours.get(o), edgecolor="black", linewidth=0.5)
+        for bar, v in zip(bars, vals):
+            ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 1, "n/a" if v is None else f"{100 * v:.0f}",
+                    ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(x, [f"novel {s}" if s != "pose" else "novel pose" for s in STUDY_SETTINGS])
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 110)
+    ax.set_title(f"Keyframe policies from 10 demos: mean success over tasks ({trials} trials each)", fontsize=10)
+    ax.legend(ncol=len(observations), fontsize=8, loc="upper right", frameon=False)
+    ax.spines[["top", "right"]].set_visible(False)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)

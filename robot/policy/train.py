@@ -1,0 +1,223 @@
+"""Imitation training of a `KeyframePolicy` on a task's demonstrations: seeded, resumable, checkpointed.
+
+The checkpoint (``$UAD_LITE_HOME/robot/policies/<task>-<obs>.pt`` unless another path is given) is rewritten
+atomically every `TrainConfig.checkpoint_every` steps with the optimiser, the schedule and every random state,
+so a killed run continues where it stopped and ends with the same weights as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ... import errors
+from . import check_observation, default_checkpoint, default_demos_dir
+from .observations import CAMERA_SIZE, bundle_fingerprint
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings (saved with the checkpoint)."""
+
+    steps: int = 1500
+    batch_size: int = 8
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    warmup: int = 100
+    crop_pad: int = 8          # random crop: pad each view by this many pixels, crop back at a random offset
+    seed: int = 0
+    checkpoint_every: int = 100
+    demos: int = 10            # demonstrations recorded when the demos folder is empty
+    threads: int = 1          # one torch thread: on two shared cores, two threads ran up to 5x slower
+
+
+def save_atomic(obj, path: Path) -> None:
+    """torch.save to a temporary file beside `path`, then rename onto it."""
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def load_checkpoint(path: Path) -> dict:
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise errors.ConfigError(f"no policy checkpoint at {path} (train it with `uad-lite robot train`)")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:
+        raise errors.ConfigError(f"unreadable policy checkpoint {path}: {e}") from None
+
+
+def random_crop(visual, geom, valid, pad: int, generator):
+    """Shift every view by a random offset in [-pad, pad] pixels (pad, then crop back; what is shifted in is
+    empty: visual -1, depth 0, no valid points). Pixel coordinates are added after this, in the model."""
+    import torch
+    import torch.nn.functional as F
+
+    if pad <= 0:
+        return visual, geom, valid
+    b, v, _, h, w = geom.shape
+    vis = F.pad(visual.flatten(0, 1), (pad,) * 4, value=-1.0)
+    geo = F.pad(geom.flatten(0, 1), (pad,) * 4, value=0.0)
+    val = F.pad(valid.flatten(0, 1)[:, None].float(), (pad,) * 4, value=0.0)
+    offsets = torch.randint(0, 2 * pad + 1, (b * v, 2), generator=generator).tolist()
+    crop = lambda x: torch.stack([x[i, :, dy:dy + h, dx:dx + w] for i, (dy, dx) in enumerate(offsets)])  # noqa: E731
+    return (crop(vis).unflatten(0, (b, v)), crop(geo).unflatten(0, (b, v)),
+            crop(val)[:, 0].bool().unflatten(0, (b, v)))
+
+
+def _result_settings(config: dict) -> dict:
+    """The settings that change the trained weights (not the thread count or checkpoint interval)."""
+    return {k: v for k, v in config.items() if k not in ("threads", "checkpoint_every")}
+
+
+def _lr_factor(step: int, config: TrainConfig) -> float:
+    if step < config.warmup:
+        return (step + 1) / config.warmup
+    progress = (step - config.warmup) / max(1, config.steps - config.warmup)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+
+def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint: Path | None = None,
+                 bundle=None, config: TrainConfig | None = None, progress: bool = True, model_config=None) -> dict:
+    """Train (or finish training) the `obs` policy of `task`; returns a summary with the wall time.
+
+    `demos_dir` defaults to ``$UAD_LITE_HOME/robot/demos/<task>`` (10 demonstrations are recorded there at
+    128 x 128 if it has none); `bundle` is the uad-lite bundle for the affordance and dinov2 observations
+    (default: the default bundle); `model_config` overrides `PolicyConfig` fields (e.g. a tiny model in tests).
+    """
+    import torch
+
+    from .. import TASKS
+    from ..demos import record_demos
+    from ..tasks import get_task
+    from .data import load_demos
+    from .model import KeyframePolicy, PolicyConfig, policy_loss
+
+    if task not in TASKS:
+        raise errors.ConfigError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
+    check_observation(obs)
+    config = config or TrainConfig()
+    if config.steps < 1 or config.batch_size < 1:
+        raise errors.ConfigError(f"steps and batch size must be at least 1, got {config.steps}, {config.batch_size}")
+    task_def = get_task(task)
+    low, high = task_def.workspace.low, task_def.workspace.high
+    demos_dir = Path(demos_dir) if demos_dir is not None else default_demos_dir(task)
+    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs)
+    torch.set_num_threads(config.threads)
+
+    state = load_checkpoint(checkpoint) if checkpoint.exists() else None
+    if state is not None and _result_settings(state["train_config"]) != _result_settings(asdict(config)):
+        raise errors.ConfigError(f"{checkpoint} was trained with other settings ({state['train_config']}); "
+                                 f"delete it or give another --checkpoint")
+    if state is not None and state["complete"]:
+        return summary(state, checkpoint)
+
+    if not any(demos_dir.glob("episode_*.npz")):
+        record_demos(task, demos_dir, config.demos, camera_size=CAMERA_SIZE, progress=progress)
+    uad_model = None
+    if obs in ("affordance", "dinov2"):
+        import uad_lite
+
+        uad_model = uad_lite.load(bundle, num_threads=config.threads)
+        if state is not None and state["bundle"]["fingerprint"] != bundle_fingerprint(uad_model.bundle, obs):
+            raise errors.ConfigError(f"{checkpoint} was started with another bundle ({state['bundle']['name']}); "
+                                     f"delete it or pass that bundle")
+    t_data = time.perf_counter()
+    data = load_demos(demos_dir, obs, low, high, model=uad_model, progress=progress)
+    data_s = time.perf_counter() - t_data
+
+    torch.manual_seed(config.seed)
+    cfg = PolicyConfig(obs=obs, views=len(data.cameras), low=tuple(low), high=tuple(high),
+                       max_steps=task_def.max_keyframes + 1, image_size=tuple(data.geom.shape[-2:]),
+                       **({"feature_dim": data.visual.shape[2]} if obs == "dinov2" else {}), **(model_config or {}))
+    policy = KeyframePolicy(cfg)
+    if obs == "dinov2":
+        f = torch.from_numpy(data.visual.astype(np.float32)).transpose(0, 2).flatten(1)  # (C, everything else)
+        policy.set_feature_stats(f.mean(1), f.std(1))
+    optim = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(optim, lambda s: _lr_factor(s, config))
+    rng = np.random.default_rng(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    start, history, wall = 0, [], 0.0
+    if state is not None:
+        policy.load_state_dict(state["model"])
+        optim.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        rng.bit_generator.state = state["numpy_rng"]
+        gen.set_state(state["crop_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        start, history, wall = state["step"], state["history"], state["wall_s"]
+
+    tensors = {k: torch.from_numpy(getattr(data, k)) for k in ("visual", "geom", "valid", "proprio", "step",
+                                                               "target_pos", "target_rot", "target_grip")}
+    meta = {"task": task, "obs": obs, "cameras": data.cameras, "samples": len(data),
+            "episodes": sorted({int(e) for e in data.episode}), "demos_dir": str(demos_dir),
+            "bundle": ({"name": uad_model.bundle.name, "path": str(uad_model.bundle.path),
+                        "fingerprint": bundle_fingerprint(uad_model.bundle, obs)} if uad_model else None),
+            "feature_s": round(data_s, 1)}
+
+    def snapshot(step: int, complete: bool) -> dict:
+        return {**meta, "model_config": cfg.to_dict(), "train_config": asdict(config), "model": policy.state_dict(),
+                "optimizer": optim.state_dict(), "scheduler": sched.state_dict(), "numpy_rng": rng.bit_generator.state,
+                "crop_rng": gen.get_state(), "torch_rng": torch.get_rng_state(), "step": step, "complete": complete,
+                "history": history, "wall_s": wall}
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.steps, initial=start, desc=f"train {task}-{obs}", unit="step")
+    policy.train()
+    window: list[dict] = []
+    t0 = time.perf_counter()
+    for step in range(start, config.steps):
+        idx = torch.from_numpy(rng.integers(0, len(data), config.batch_size))
+        b = {k: v[idx] for k, v in tensors.items()}
+        visual, geom, valid = random_crop(policy.visual(b["visual"]), b["geom"], b["valid"], config.crop_pad, gen)
+        out = policy(visual, geom, valid, b["proprio"], b["step"])
+        losses = policy_loss(out, b["target_pos"], b["target_rot"], b["target_grip"])
+        optim.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        optim.step()
+        sched.step()
+        window.append({k: float(v.detach()) for k, v in losses.items()})
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{window[-1]['loss']:.2f}", pos_cm=f"{window[-1]['pos_cm']:.2f}")
+        done = step + 1
+        if done % config.checkpoint_every == 0 or done == config.steps:
+            history.append({"step": done, **{k: round(float(np.mean([w[k] for w in window])), 4) for k in window[0]}})
+            window = []
+            wall += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            save_atomic(snapshot(done, done == config.steps), checkpoint)
+    if bar is not None:
+        bar.close()
+    return summary(load_checkpoint(checkpoint), checkpoint)
+
+
+def summary(state: dict, path: Path) -> dict:
+    """What a checkpoint says about its training run."""
+    last = state["history"][-1] if state["history"] else {}
+    return {"task": state["task"], "obs": state["obs"], "checkpoint": str(path), "complete": state["complete"],
+            "step": state["step"], "steps": state["train_config"]["steps"], "samples": state["samples"],
+            "episodes": len(state["episodes"]), "train_wall_s": round(state["wall_s"], 1),
+            "feature_s": state.get("feature_s"), "bundle": (state["bundle"] or {}).get("name"), "final": last}

@@ -1,0 +1,60 @@
+import json
+
+import pytest
+
+from uad_lite.cli import main
+
+pytest.importorskip("torch")
+
+from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (shared fixtures)
+
+
+@pytest.mark.parametrize("argv", [
+    ["robot", "train", "--task", "stack", "--obs", "rgb"],
+    ["robot", "train", "--task", "pour", "--obs", "depth"],
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--steps", "0"],
+    ["robot", "eval", "--task", "stack", "--obs", "rgb"],
+    ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],
+    ["robot", "eval", "--task", "pour", "--setting", "novel", "--obs", "rgb"],
+    ["robot", "eval", "--task", "pour", "--setting", "pose", "--obs", "clip"],
+    ["robot", "eval", "--task", "pour", "--setting", "pose", "--obs", "rgb", "--trials", "0"],
+    ["robot", "eval", "--task", "pour", "--setting", "pose", "--obs", "rgb", "--checkpoint", "missing.pt"],
+    ["robot", "study", "--tasks", "stack"],
+    ["robot", "study", "--obs", "rgb", "voltron"],
+    ["robot", "study", "--chart", "chart.svg", "--report-only"],
+])
+def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("uad-lite: error:"), err
+
+
+def test_missing_required_argument_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["robot", "eval", "--task", "pour", "--setting", "pose"])
+    assert e.value.code == 2 and capsys.readouterr().err.count("\n") == 1
+
+
+def test_eval_prints_json(tiny_checkpoint, capsys, tmp_path):  # noqa: F811
+    record = tmp_path / "trials.json"
+    argv = ["robot", "eval", "--task", "insert", "--setting", "category", "--obs", "oracle", "--trials", "1",
+            "--checkpoint", str(tiny_checkpoint), "--record", str(record), "--json"]
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["task"] == "insert" and result["setting"] == "category" and result["obs"] == "oracle"
+    assert result["success_rate"] in (0.0, 1.0) and len(result["outcomes"]) == 1
+    assert set(result["outcomes"][0]) >= {"seed", "success", "keyframes", "check", "wall_s"}
+    assert json.loads(record.read_text())["outcomes"] == result["outcomes"]
+    # The wrong policy for the task is refused.
+    assert main(["robot", "eval", "--task", "pour", "--setting", "pose", "--obs", "oracle", "--trials", "1",
+                 "--checkpoint", str(tiny_checkpoint)]) == 2
+
+
+def test_study_report_only_on_empty_records(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    assert main(["robot", "study", "--report-only", "--out", str(tmp_path / "study"),
+                 "--chart", str(tmp_path / "c.png")]) == 0
+    out = capsys.readouterr().out
+    assert "| pour | pose | – | – | – | – |" in out and (tmp_path / "c.png").exists()

@@ -1,0 +1,95 @@
+import math
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from uad_lite.robot.policy.data import rotation_target  # noqa: E402
+from uad_lite.robot.policy.model import (KeyframePolicy, PolicyConfig, decode_action, decode_angles,  # noqa: E402
+                                         policy_loss, rotation_soft_labels)
+
+LOW, HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
+TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
+
+
+def tiny_policy(obs="rgb", views=2, size=(32, 48), seed=0):
+    torch.manual_seed(seed)
+    return KeyframePolicy(PolicyConfig(obs=obs, views=views, low=LOW, high=HIGH, max_steps=7, image_size=size, **TINY))
+
+
+def batch(policy, b=3, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    c = policy.config
+    v, (h, w) = c.views, c.image_size
+    cv = {"rgb": 3, "oracle": 1, "affordance": 1}.get(c.obs)
+    visual = torch.rand(b, v, cv, h, w, generator=g) * 2 - 1 if cv else torch.randn(b, v, c.feature_dim, 3, 4)
+    geom = torch.rand(b, v, 4, h, w, generator=g) * 2 - 1
+    valid = torch.rand(b, v, h, w, generator=g) > 0.3
+    proprio = torch.rand(b, 11, generator=g) * 2 - 1
+    return visual, geom, valid, proprio, torch.tensor([0, 2, 9])[:b]
+
+
+@pytest.mark.parametrize("obs", ["rgb", "oracle", "dinov2"])
+def test_output_shapes(obs):
+    p = tiny_policy(obs)
+    visual, *rest = batch(p)
+    vis = p.visual(visual)
+    assert vis.shape == (3, 2, 1 if obs == "oracle" else 3, 32, 48)
+    assert vis.abs().max() <= 1
+    out = p(vis, *rest)
+    assert out["pos"].shape == (3, 3) and out["rot_logits"].shape == (3, 3, 36) and out["grip_logit"].shape == (3,)
+    assert out["weights"].shape == (3, 2 * 32 * 48 + 1) and out["votes"].shape == (3, 2 * 32 * 48 + 1, 3)
+    torch.testing.assert_close(out["weights"].sum(1), torch.ones(3))
+
+
+def test_position_is_a_weighted_vote_of_valid_points_and_the_tcp():
+    p = tiny_policy()
+    visual, geom, valid, proprio, step = batch(p)
+    out = p(p.visual(visual), geom, valid, proprio, step)
+    w = out["weights"][:, :-1].reshape(3, 2, 32, 48)
+    assert torch.all(w[~valid] == 0)  # points outside the workspace never vote
+    # Untrained, offsets are zero: every vote is its point's world position, and the TCP votes for itself.
+    xyz = p.denormalise(geom[:, :, 1:4], 2).permute(0, 1, 3, 4, 2).reshape(3, -1, 3)
+    torch.testing.assert_close(out["votes"][:, :-1], xyz)
+    torch.testing.assert_close(out["votes"][:, -1], p.denormalise(proprio[:, :3], 1))
+    torch.testing.assert_close(out["pos"], (out["weights"][..., None] * out["votes"]).sum(1))
+
+
+def test_soft_labels_and_decoding_round_trip():
+    angles = torch.tensor([[0.3, -2.9, 3.1]])
+    labels = rotation_soft_labels(angles, 72)
+    torch.testing.assert_close(labels.sum(-1), torch.ones(1, 3))
+    decoded = decode_angles(torch.log(labels[0]))
+    d = (decoded - angles[0].numpy() + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(d).max() < math.radians(1.0)  # sub-bin (5 degree bins) precision, across the +-pi seam
+
+
+def test_decode_action_inverts_the_rotation_target():
+    R_tcp = Rotation.from_euler("xyz", [170, 10, 40], degrees=True)
+    x, y, z, w = R_tcp.as_quat()
+    proprio = np.array([0.5, 0.1, 0.2, w, x, y, z, 0.08, 0.0])
+    R_goal = Rotation.from_euler("xyz", [90, -20, 115], degrees=True)
+    action = np.concatenate([[0.55, 0.0, 0.3], R_goal.as_rotvec(), [1.0]]).astype(np.float32)
+    target = torch.from_numpy(rotation_target(proprio, action))[None]
+    out = {"pos": torch.tensor([[0.55, 0.0, 0.3]]), "rot_logits": torch.log(rotation_soft_labels(target, 72)),
+           "grip_logit": torch.tensor([3.0])}
+    got = decode_action(out, proprio)
+    np.testing.assert_allclose(got[:3], action[:3], atol=1e-6)
+    assert got[6] == 1.0
+    err = (Rotation.from_rotvec(got[3:6]) * R_goal.inv()).magnitude()
+    assert np.degrees(err) < 1.5
+
+
+def test_loss_is_zero_mean_error_at_the_target():
+    p = tiny_policy()
+    visual, geom, valid, proprio, step = batch(p)
+    out = p(p.visual(visual), geom, valid, proprio, step)
+    target = out["pos"].detach()
+    losses = policy_loss(out, target, torch.zeros(3, 3), torch.ones(3))
+    assert float(losses["pos_cm"]) < 1e-4
+    assert float(losses["vote_cm"]) > 0  # the votes themselves are spread out
+    losses["loss"].backward()
+    assert all(torch.isfinite(q.grad).all() for q in p.parameters() if q.grad is not None)

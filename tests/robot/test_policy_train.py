@@ -1,0 +1,141 @@
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from uad_lite import errors  # noqa: E402
+from uad_lite.robot.policy.data import load_demos  # noqa: E402
+from uad_lite.robot.policy.evaluate import PolicyAgent, evaluate_policy  # noqa: E402
+from uad_lite.robot.policy.study import trial_record, write_report  # noqa: E402
+from uad_lite.robot.policy.train import TrainConfig, load_checkpoint, train_policy  # noqa: E402
+
+TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
+INSERT_LOW, INSERT_HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
+
+
+@pytest.fixture(scope="session")
+def tiny_demos(tmp_path_factory):
+    """Two real insert demonstrations with 32 x 32 cameras."""
+    from uad_lite.robot.demos import record_demos
+
+    out = tmp_path_factory.mktemp("policy-demos") / "insert"
+    record_demos("insert", out, 2, camera_size=(32, 32), progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tiny_demos, tmp_path_factory):
+    path = tmp_path_factory.mktemp("policies") / "insert-oracle.pt"
+    train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=path, model_config=TINY, progress=False,
+                 config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))
+    return path
+
+
+def test_demo_samples(tiny_demos):
+    data = load_demos(tiny_demos, "oracle", INSERT_LOW, INSERT_HIGH, progress=False)
+    k = sum(len(np.load(f)["action"]) for f in sorted(tiny_demos.glob("episode_*.npz")))
+    assert len(data) == k and data.visual.shape == (k, 3, 1, 32, 32) and data.geom.shape == (k, 3, 4, 32, 32)
+    assert data.step[0] == 0 and data.target_grip[:2].tolist() == [0.0, 1.0]  # reach open, grasp closed
+    np.testing.assert_allclose(data.target_rot[1], 0, atol=2e-3)  # the grasp keeps the rotation (tracking error)
+    assert data.cameras == ["front", "left", "right"]
+
+
+def test_training_reduces_the_loss(tiny_checkpoint):
+    state = load_checkpoint(tiny_checkpoint)
+    assert state["complete"] and state["step"] == 60 and state["samples"] > 0
+    losses = [h["loss"] for h in state["history"]]
+    assert len(losses) == 6 and losses[-1] < 0.7 * losses[0]
+
+
+def test_checkpoint_loads_and_acts(tiny_checkpoint):
+    from uad_lite.robot import make
+
+    agent = PolicyAgent(tiny_checkpoint)
+    env = make("insert", "pose", camera_size=agent.camera_size, part_masks=True)
+    obs, _ = env.reset(seed=0)
+    action = agent.act(obs)
+    env.close()
+    assert action.shape == (7,) and np.all(np.isfinite(action)) and action[6] in (0.0, 1.0)
+    assert np.linalg.norm(action[3:6]) <= np.pi + 1e-5
+
+
+def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
+    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3)
+    whole = tmp_path / "whole.pt"
+    train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=whole, model_config=TINY, progress=False,
+                 config=TrainConfig(**config))
+    killed = tmp_path / "killed.pt"
+    code = (f"from uad_lite.robot.policy.train import TrainConfig, train_policy\n"
+            f"train_policy('insert', 'oracle', demos_dir={str(tiny_demos)!r}, checkpoint={str(killed)!r}, "
+            f"model_config={TINY!r}, progress=False, config=TrainConfig(**{config!r}))\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "MUJOCO_GL": "egl"})
+    deadline = time.time() + 120
+    while not killed.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+    partial = load_checkpoint(killed)
+    assert not partial["complete"] and 0 < partial["step"] < 40
+    with pytest.raises(errors.ConfigError, match="unfinished"):
+        PolicyAgent(killed)
+    train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, model_config=TINY, progress=False,
+                 config=TrainConfig(**config))
+    a, b = load_checkpoint(whole), load_checkpoint(killed)
+    assert b["complete"] and b["step"] == 40
+    for k in a["model"]:
+        torch.testing.assert_close(a["model"][k], b["model"][k], rtol=0, atol=0)
+    with pytest.raises(errors.ConfigError, match="other settings"):
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, model_config=TINY,
+                     progress=False, config=TrainConfig(**{**config, "steps": 50}))
+
+
+def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    record = trial_record(tmp_path / "study", "insert", "pose", "oracle")
+    first = evaluate_policy("insert", "pose", "oracle", trials=1, checkpoint=tiny_checkpoint, record=record)
+    assert first["trials"] == 1 and len(first["outcomes"]) == 1 and first["success_rate"] in (0.0, 1.0)
+    outcome = first["outcomes"][0]
+    assert outcome["seed"] == 0 and 1 <= outcome["keyframes"] <= 8 and "lean_deg" in outcome["check"]
+    saved = json.loads(record.read_text())
+    assert saved["outcomes"] == first["outcomes"]
+    again = evaluate_policy("insert", "pose", "oracle", trials=2, checkpoint=tiny_checkpoint, record=record)
+    assert again["outcomes"][0] == outcome and again["outcomes"][1]["seed"] == 1  # trial 0 was not rerun
+    report = write_report(tmp_path / "study", trials=2, chart=tmp_path / "chart.png")
+    k = sum(o["success"] for o in again["outcomes"])
+    assert f"| insert | pose | {k / 2:.0%} ({k}/2) |" in report["table"]
+    assert (tmp_path / "chart.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((tmp_path / "study" / "results.json").read_text())["success"]["insert/pose/oracle"] == k / 2
+
+
+def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bundle, tmp_path, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    ckpt = tmp_path / "insert-affordance.pt"
+    config = TrainConfig(steps=3, checkpoint_every=3, warmup=1)
+    train_policy("insert", "affordance", demos_dir=tiny_demos, checkpoint=ckpt, bundle=tiny_bundle.path,
+                 model_config=TINY, progress=False, config=config)
+    cache = list((tmp_path / "home" / "robot" / "features").glob("*/insert/episode_*.npz"))
+    assert len(cache) == 2
+    with np.load(cache[0]) as c:
+        assert c["affordance"].shape[1:] == (3, 32, 32) and c["dinov2"].ndim == 5
+    mtime = cache[0].stat().st_mtime_ns
+    train_policy("insert", "dinov2", demos_dir=tiny_demos, checkpoint=tmp_path / "insert-dinov2.pt",
+                 bundle=tiny_bundle.path, model_config=TINY, progress=False, config=config)
+    assert cache[0].stat().st_mtime_ns == mtime  # the second observation reused the cached backbone pass
+    result = evaluate_policy("insert", "instruction", "affordance", trials=1, checkpoint=ckpt, bundle=tiny_bundle.path)
+    assert result["bundle"]["name"] == tiny_bundle.name and len(result["outcomes"]) == 1
+
+    other = tmp_path / "other-bundle"
+    shutil.copytree(tiny_bundle.path, other)
+    manifest = json.loads((other / "manifest.json").read_text())
+    name = next(iter(manifest["files"]))
+    manifest["files"][name]["sha256"] = "0" * 64  # another head, as far as the fingerprint can tell
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(errors.ConfigError, match="trained on the maps of bundle"):
+        PolicyAgent(ckpt, bundle=other)
