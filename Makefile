@@ -22,7 +22,7 @@ install: $(VENV)/.installed
 
 demo: install
 	$(BIN)/uad-lite bundle build --if-missing
-	$(BIN)/uad-lite query src/uad_lite/assets/coffee.png "handle of the cup -- region to grasp and lift" --out demo.png
+	$(BIN)/uad-lite query src/uad_lite/assets/coffee.png "handle of the mug -- region to grasp and lift" --out demo.png
 	@echo "demo: overlay written to demo.png"
 
 test: install

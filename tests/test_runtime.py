@@ -30,6 +30,20 @@ def test_query_returns_a_map_at_input_resolution(model):
     assert isinstance(overlay, Image.Image) and overlay.size == (600, 400) and overlay.mode == "RGB"
 
 
+def test_overlay_is_scaled_to_the_maximum_unless_asked_not_to():
+    from uad_lite.maps import AffordanceMap, heat_overlay
+
+    image = np.full((4, 4, 3), 128, np.uint8)
+    values = np.zeros((4, 4), np.float32)
+    values[1, 2] = 0.2
+    m = AffordanceMap(values, image, "x")
+    np.testing.assert_array_equal(np.asarray(m.overlay()), np.asarray(heat_overlay(image, values / 0.2)))
+    np.testing.assert_array_equal(np.asarray(m.overlay(normalize=False)), np.asarray(heat_overlay(image, values)))
+    assert np.abs(np.asarray(m.overlay(), np.int16) - 128).max() > np.abs(np.asarray(m.overlay(normalize=False), np.int16) - 128).max()
+    blank = AffordanceMap(np.zeros((4, 4), np.float32), image, "x")
+    np.testing.assert_array_equal(np.asarray(blank.overlay()), image)  # an all-zero map draws nothing
+
+
 def test_list_in_list_out_and_same_maps_as_single_queries(model):
     a = model.affordance(COFFEE)
     texts = ["rim of the cup -- region to drink from", "handle of the cup -- region to grasp"]

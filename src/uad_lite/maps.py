@@ -51,13 +51,17 @@ class AffordanceMap:
         """Boolean H x W mask of the pixels whose affordance is at least `threshold`."""
         return self.array >= threshold
 
-    def overlay(self, alpha: float = 0.6) -> Image.Image:
-        """The map as a heat overlay on the image (PIL RGB image)."""
-        return heat_overlay(self.image, self.array, alpha)
+    def overlay(self, alpha: float = 0.6, normalize: bool = True) -> Image.Image:
+        """The map as a heat overlay on the image (PIL RGB image). With `normalize` the map is divided by
+        its maximum first, so that a map whose values are all low still shows where it points;
+        ``normalize=False`` draws the values as they are."""
+        peak = float(self.array.max())
+        values = self.array / peak if normalize and peak > 0 else self.array
+        return heat_overlay(self.image, values, alpha)
 
-    def save(self, path: str | os.PathLike, alpha: float = 0.6) -> None:
+    def save(self, path: str | os.PathLike, alpha: float = 0.6, normalize: bool = True) -> None:
         """Write the overlay to an image file (PNG, JPEG, ... by extension)."""
-        self.overlay(alpha).save(path)
+        self.overlay(alpha, normalize).save(path)
 
     def __repr__(self) -> str:
         h, w = self.array.shape

@@ -35,7 +35,7 @@ CACHE_VERSION = 1
 class CacheConfig:
     """How scenes are synthesised (see :mod:`uad_lite.train.composite`)."""
 
-    scenes_per_view: float = 1.0          # scenes anchored on each training view (fractional: sampled)
+    scenes_per_view: float = 2.0          # scenes anchored on each training view (fractional: sampled)
     canvas: tuple[int, int] = (336, 448)  # (height, width), 4:3 like most cameras
     objects: tuple[int, int] = (1, 4)     # objects per scene, inclusive range
     scale: tuple[float, float] = (0.3, 0.9)

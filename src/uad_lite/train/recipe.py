@@ -20,7 +20,7 @@ import torch
 from ..annotate.dataset import AnnotationDataset
 from ..errors import ConfigError
 from .cache import FeatureCache, build_cache
-from .data import SplitConfig, Splits, make_splits, training_views, write_heldout
+from .data import Splits, make_splits, training_views, write_heldout
 from .trainer import TrainConfig, init_distributed, train
 
 
@@ -29,7 +29,7 @@ def companion(out: Path, suffix: str) -> Path:
 
 
 def run(data: str | os.PathLike, out: str | os.PathLike, config: TrainConfig, resume: bool = False,
-        cache_dir: str | os.PathLike | None = None, split_config: SplitConfig = SplitConfig(), log=print,
+        cache_dir: str | os.PathLike | None = None, log=print,
         backbone=None, text_encoder=None):
     """Train a head on an annotation folder. `backbone` and `text_encoder` replace the modules the config
     names (for custom or test models); by default they are loaded from ``config.model``."""
@@ -45,7 +45,7 @@ def run(data: str | os.PathLike, out: str | os.PathLike, config: TrainConfig, re
     if resume and split_path.exists():
         splits = Splits.load(split_path)
     else:
-        splits = make_splits(dataset, split_config)
+        splits = make_splits(dataset, config.splits)
         if ddp.main:
             split_path.parent.mkdir(parents=True, exist_ok=True)
             splits.save(split_path)

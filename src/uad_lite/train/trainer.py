@@ -18,6 +18,7 @@ from ..errors import ConfigError, WeightsError
 from ..nn.head import FiLMHead
 from ..nn.model import CHECKPOINT_FORMAT, Checkpoint, ModelConfig
 from .cache import CacheConfig, FeatureCache
+from .data import SplitConfig
 
 
 @dataclass
@@ -29,10 +30,10 @@ class TrainConfig:
     lr: float = 2e-3
     lr_step: int | None = 10      # StepLR period in epochs (None: constant learning rate)
     lr_gamma: float = 0.75
-    val_fraction: float = 0.1     # share of training objects whose scenes are held out for validation
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     cache: CacheConfig = field(default_factory=CacheConfig)
+    splits: SplitConfig = field(default_factory=SplitConfig)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -45,7 +46,8 @@ class TrainConfig:
         model = ModelConfig.from_dict(d.pop("model")) if "model" in d else ModelConfig()
         cache = CacheConfig.from_dict(d.pop("cache")) if "cache" in d else CacheConfig()
         try:
-            return cls(model=model, cache=cache, **d)
+            splits = SplitConfig(**d.pop("splits")) if "splits" in d else SplitConfig()
+            return cls(model=model, cache=cache, splits=splits, **d)
         except TypeError as e:
             raise ConfigError(f"bad training config: {e}") from None
 
@@ -54,7 +56,8 @@ class TrainConfig:
 # sized for about two hours on two CPU cores.
 PRESETS = {
     "default": TrainConfig(),
-    "released": TrainConfig(epochs=50, batch_size=32, lr=2e-3, lr_step=10, lr_gamma=0.75, val_fraction=0.1),
+    "released": TrainConfig(epochs=50, batch_size=32, lr=2e-3, lr_step=10, lr_gamma=0.75,
+                            splits=SplitConfig(val_objects=0.1)),
     "paper": TrainConfig(epochs=30, batch_size=8, lr=1e-3, lr_step=None),
 }
 
