@@ -145,7 +145,7 @@ def _study(args) -> int:
 
     out = args.out or default_study_dir()
     if args.report_only:
-        report = write_report(out, args.trials, chart=args.chart, table=args.table)
+        report = write_report(out, args.trials, chart=args.chart, table=args.table, tasks=tasks)
     else:
         report = run_study(tasks, args.obs or list(OBSERVATIONS), trials=args.trials, out_dir=out,
                            bundle=args.bundle, chart=args.chart, table=args.table)

@@ -45,7 +45,7 @@ def run_study(tasks=TASKS, observations=OBSERVATIONS, settings=STUDY_SETTINGS, t
                 if setting in get_task(task).settings:
                     evaluate_policy(task, setting, obs, trials=trials, seed=seed, bundle=bundle, progress=progress,
                                     record=trial_record(out_dir, task, setting, obs))
-    return write_report(out_dir, trials, chart=chart, table=table)
+    return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
 
 
 def _records(out_dir: Path) -> dict[tuple[str, str, str], dict]:
@@ -65,9 +65,10 @@ def _cell(r: dict | None, trials: int) -> str:
     return f"{k / len(done):.0%} ({k}/{len(done)}{partial})"
 
 
-def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, table: Path | None = None) -> dict:
-    """Summarise the study's records: ``results.json``, ``table.md``, ``chart.png`` in `out_dir` (and copies of
-    the table and chart at `table` / `chart`)."""
+def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, table: Path | None = None,
+                 tasks=TASKS) -> dict:
+    """Summarise the study's records of `tasks`: ``results.json``, ``table.md``, ``chart.png`` in `out_dir` (and
+    copies of the table and chart at `table` / `chart`); the means are over `tasks`."""
     from ..tasks import get_task
 
     out_dir = Path(out_dir)
@@ -76,7 +77,7 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
             if len(r["outcomes"]) >= trials}
     observations = [o for o in OBSERVATIONS if any(k[2] == o for k in records)] or list(OBSERVATIONS)
     lines = ["| task | setting | " + " | ".join(observations) + " |", "|---|---|" + "---|" * len(observations)]
-    for task in TASKS:
+    for task in tasks:
         for setting in STUDY_SETTINGS:
             if setting in get_task(task).settings:
                 cells = [_cell(records.get((task, setting, o)), trials) for o in observations]
@@ -85,9 +86,9 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
     for setting in STUDY_SETTINGS:
         means[setting] = {}
         for o in observations:
-            tasks = [t for t in TASKS if setting in get_task(t).settings]
-            vals = [rate.get((t, setting, o)) for t in tasks]
-            means[setting][o] = float(np.mean(vals)) if all(v is not None for v in vals) else None
+            having = [t for t in tasks if setting in get_task(t).settings]
+            vals = [rate.get((t, setting, o)) for t in having]
+            means[setting][o] = float(np.mean(vals)) if vals and all(v is not None for v in vals) else None
         cells = ["–" if means[setting][o] is None else f"**{means[setting][o]:.0%}**" for o in observations]
         lines.append(f"| **mean** | {setting} | " + " | ".join(cells) + " |")
     novel = {}
@@ -98,7 +99,7 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
                  + " | ".join("–" if novel[o] is None else f"**{novel[o]:.0%}**" for o in observations) + " |")
 
     trainings = {}
-    for task in TASKS:
+    for task in tasks:
         for o in observations:
             path = robot_home() / "policies" / f"{task}-{o}.pt"
             if path.is_file():
