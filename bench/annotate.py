@@ -15,7 +15,7 @@ Three measurements (each prints a markdown table):
   splits into parts, scored by the IoU of the rule's part with the package's part of the same name.
 
     python bench/annotate.py --bundle /tmp/bundle_rand --objects 8 --jobs 2
-    python bench/annotate.py --quality /work/data/annotations-v2 --plot docs/annotation_similarity.png
+    python bench/annotate.py --quality /work/data/annotations --plot docs/annotation_similarity.png
     python bench/annotate.py --rules
 """
 
