@@ -63,7 +63,7 @@ PRESETS = {
 
 
 def load_config(path: str | os.PathLike | None = None, preset: str = "default") -> TrainConfig:
-    """A preset, updated by a JSON or TOML file's keys (nested tables for ``model`` and ``cache``).
+    """A preset, updated by a JSON or TOML file's keys (nested tables for ``model``, ``cache`` and ``splits``).
 
     A file may name its own base with a top-level ``preset`` key.
     """
