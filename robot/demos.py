@@ -2,8 +2,8 @@
 
 Demonstrations are one compressed ``.npz`` per episode (written to a temporary file, then renamed, so a killed
 run leaves only whole episodes and a rerun skips them). Arrays, for K keyframes and C cameras in
-``cameras`` order: ``rgb`` (K, C, H, W, 3) uint8, ``depth`` (K, C, H, W) float32 metres, ``part_mask``
-(K, C, H, W) bool, ``proprio`` (K, 9), ``action`` (K, 7), ``instruction`` (K,) and ``part`` (K,) strings, each
+``cameras`` order: ``rgb`` (K, C, H, W, 3) uint8, ``depth`` (K, C, H, W) float32 metres, ``part_mask`` and
+``robot_mask`` (K, C, H, W) bool, ``proprio`` (K, 9), ``action`` (K, 7), ``instruction`` (K,) and ``part`` (K,) strings, each
 observation taken *before* its keyframe's action; ``intrinsics`` (C, 3, 3), ``extrinsics`` (C, 4, 4)
 camera-to-world (OpenCV convention; world points per pixel via `cameras.depth_to_world`), ``final_proprio``,
 ``success`` and ``seed``. A PNG contact sheet of each episode is written beside it.
@@ -98,7 +98,8 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
 
         it = tqdm(todo, desc=f"demos {task}/{setting}", unit="episode", initial=n - len(todo), total=n)
     for s in it:
-        frames: dict[str, list] = {k: [] for k in ("rgb", "depth", "part_mask", "proprio", "action",
+        frames: dict[str, list] = {k: [] for k in ("rgb", "depth", "part_mask", "robot_mask", "proprio",
+                                                    "action",
                                                     "instruction", "part")}
 
         def keep(obs, info, action):
@@ -106,6 +107,7 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
             frames["rgb"].append(np.stack([cams[c]["rgb"] for c in names]))
             frames["depth"].append(np.stack([cams[c]["depth"] for c in names]))
             frames["part_mask"].append(np.stack([cams[c]["part_mask"] for c in names]).astype(bool))
+            frames["robot_mask"].append(np.stack([cams[c]["robot_mask"] for c in names]).astype(bool))
             frames["proprio"].append(obs["proprio"])
             frames["action"].append(np.asarray(action, np.float32))
             frames["instruction"].append(info["instruction"])

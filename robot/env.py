@@ -7,8 +7,9 @@ rotation vector (rad) and the gripper command (>= 0.5 closes). Each `step` execu
 Observation (a dict): ``proprio`` = TCP position, TCP quaternion (w, x, y, z), finger opening (m), gripper
 command; ``step`` = index of the current keyframe step; ``instruction`` = that step's language instruction;
 and, when cameras are on, ``cameras[name]`` with ``rgb`` (H x W x 3 uint8), ``depth`` (H x W float32, m; 0 where
-no surface was hit), ``xyz`` (H x W x 3 float32, world frame; 0 there too) and, with ``part_masks=True``, ``part_mask`` (H x W bool: pixels of
-the object part the current step is about). Camera intrinsics and extrinsics are in `camera_info()`.
+no surface was hit), ``xyz`` (H x W x 3 float32, world frame; 0 there too), ``robot_mask`` (H x W int8: pixels of
+the robot itself, as a real robot knows them from its kinematics and meshes) and, with ``part_masks=True``,
+``part_mask`` (H x W int8: pixels of the object part the current step is about). Camera intrinsics and extrinsics are in `camera_info()`.
 """
 
 from __future__ import annotations
@@ -79,6 +80,8 @@ class PandaTaskEnv(gym.Env):
         self.last_keyframe = None  # the KeyframeReport of the latest step (with its wall time)
         self.layout: dict = {}
         self._part_geoms = {}
+        robot_root = self.body_id("panda_link0")
+        self._robot_geoms = np.flatnonzero(self.model.body_rootid[self.model.geom_bodyid] == robot_root)
         self.action_space = spaces.Box(
             low=np.array([*self.task.workspace.low, -np.pi, -np.pi, -np.pi, 0.0], dtype=np.float32),
             high=np.array([*self.task.workspace.high, np.pi, np.pi, np.pi, 1.0], dtype=np.float32))
@@ -89,7 +92,8 @@ class PandaTaskEnv(gym.Env):
             h, w = camera_size
             per = {"rgb": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
                    "depth": spaces.Box(0, np.inf, shape=(h, w), dtype=np.float32),
-                   "xyz": spaces.Box(-np.inf, np.inf, shape=(h, w, 3), dtype=np.float32)}
+                   "xyz": spaces.Box(-np.inf, np.inf, shape=(h, w, 3), dtype=np.float32),
+                   "robot_mask": spaces.MultiBinary((h, w))}
             if part_masks:
                 per["part_mask"] = spaces.MultiBinary((h, w))
             obs["cameras"] = spaces.Dict({n: spaces.Dict(dict(per)) for n in self.camera_names})
@@ -247,16 +251,18 @@ class PandaTaskEnv(gym.Env):
                "instruction": self.instruction}
         if self.camera_size is not None:
             rig, views = self.rig, {}
-            masks = self.part_masks() if self.with_part_masks else {}
+            part = self.part_geoms(self.current_step.part) if self.with_part_masks else None
             far = 0.999 * self.model.vis.map.zfar * self.model.stat.extent
             for n in self.camera_names:
                 depth = rig.depth(self.data, n)
                 depth[depth >= far] = 0.0  # no surface (background): no return, as a depth camera reports it
                 xyz = cam.depth_to_world(depth, rig.K[n], rig.extrinsics(self.data, n))
                 xyz[depth == 0] = 0.0
-                views[n] = {"rgb": rig.rgb(self.data, n), "depth": depth, "xyz": xyz}
-                if n in masks:
-                    views[n]["part_mask"] = masks[n].astype(np.int8)
+                ids = rig.geom_ids(self.data, n)
+                views[n] = {"rgb": rig.rgb(self.data, n), "depth": depth, "xyz": xyz,
+                            "robot_mask": np.isin(ids, self._robot_geoms).astype(np.int8)}
+                if part is not None:
+                    views[n]["part_mask"] = np.isin(ids, part).astype(np.int8)
             obs["cameras"] = views
         return obs
 

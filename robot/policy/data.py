@@ -52,8 +52,10 @@ def episode_files(demos_dir: Path) -> list[Path]:
     return files
 
 
-def _rgb_digest(rgb: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(rgb).tobytes()).hexdigest()[:16]
+def _episode_digest(rgb: np.ndarray, instructions: list[str]) -> str:
+    h = hashlib.sha256(np.ascontiguousarray(rgb).tobytes())
+    h.update("\n".join(instructions).encode())
+    return h.hexdigest()[:16]
 
 
 def feature_cache_dir(bundle, task: str) -> Path:
@@ -63,7 +65,8 @@ def feature_cache_dir(bundle, task: str) -> Path:
 def cached_backbone_views(files: list[Path], model, cache_dir: Path, progress: bool = True) -> list[dict]:
     """Per episode: ``affordance`` (K, V, H, W) and ``dinov2`` (K, V, C, r, c), computed once and cached.
 
-    A cache file holds a digest of its episode's images, so re-recorded demonstrations are recomputed.
+    A cache file holds a digest of its episode's images and instructions, so re-recorded demonstrations are
+    recomputed.
     """
     views = BackboneViews(model)
     out = []
@@ -75,7 +78,7 @@ def cached_backbone_views(files: list[Path], model, cache_dir: Path, progress: b
     for f in it:
         with np.load(f) as d:
             rgb, instructions = d["rgb"], [str(s) for s in d["instruction"]]
-        digest = _rgb_digest(rgb)
+        digest = _episode_digest(rgb, instructions)
         path = Path(cache_dir) / f.name
         if path.exists():
             with np.load(path) as c:
@@ -121,6 +124,10 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
             elif names != cameras:
                 raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
             rgb, depth, masks = d["rgb"], d["depth"], d["part_mask"]
+            if obs == "affordance" and "robot_mask" not in d:
+                raise errors.DatasetError(f"{f} has no robot_mask (recorded by an older uad-lite): record the "
+                                          "demonstrations again with `uad-lite robot demos`")
+            robot = d["robot_mask"] if obs == "affordance" else None
             K, T = d["intrinsics"], d["extrinsics"]
             proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
         for k in range(len(action)):
@@ -128,7 +135,8 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
             xyz[depth[k] == 0] = 0.0
             geom, valid = geometry_channels(depth[k], xyz, low, high)
             extra = {"dinov2": backbone[i]["dinov2"][k]} if obs == "dinov2" else \
-                {"affordance": backbone[i]["affordance"][k]} if obs == "affordance" else {}
+                {"affordance": backbone[i]["affordance"][k], "robot_mask": robot[k], "valid": valid} \
+                if obs == "affordance" else {}
             vis = visual_input(obs, rgb=rgb[k], part_mask=masks[k], **extra)
             parts["visual"].append(vis.astype(np.float16) if obs == "dinov2" else vis)
             parts["geom"].append(geom)

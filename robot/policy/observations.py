@@ -3,7 +3,10 @@ coordinates, and a proprioception vector; normalised as the paper's appendix say
 
 Visual representations (``obs``), each in (-1, 1):
 
-- ``affordance``: the uad-lite affordance map of the current step's instruction, ``2 a - 1``;
+- ``affordance``: the uad-lite affordance map of the current step's instruction with the robot's own pixels and
+  the points outside the workspace box cleared, scaled so that its maximum over the views is 1, then ``2 a - 1``
+  (the model was never trained on robot arms, which it often lights up, and its raw maps are low in absolute
+  terms);
 - ``rgb``: the camera image, ``rgb / 127.5 - 1``;
 - ``dinov2``: the bundle backbone's patch features; the model standardises them, reduces them to 3 channels
   with a learned 1x1 convolution, upsamples them to the image and squashes them with tanh;
@@ -26,6 +29,7 @@ from ... import errors
 
 CAMERA_SIZE = (128, 128)  # (H, W) of the policy's cameras
 DEPTH_SCALE_M = 2.0
+MIN_MAP_PEAK = 1e-3  # the affordance maps' scale floor: an empty map stays empty
 VISUAL_CHANNELS = {"affordance": 1, "rgb": 3, "dinov2": 3, "oracle": 1}
 PROPRIO_DIM = 11  # position (3), rotation 6-D (6), finger opening (1), gripper command (1)
 FINGER_OPEN_M = 0.08
@@ -89,14 +93,24 @@ class BackboneViews:
         return {"affordance": np.stack(aff).astype(np.float32), "dinov2": np.stack(feats).astype(np.float32)}
 
 
-def visual_input(obs: str, rgb=None, part_mask=None, affordance=None, dinov2=None) -> np.ndarray:
-    """The per-camera visual array the model takes for observation type `obs` (see the module docstring)."""
+def affordance_channel(affordance: np.ndarray, robot_mask: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(V, H, W) maps in [0, 1] of one step -> (V, 1, H, W) in (-1, 1): robot pixels (`robot_mask`) and pixels
+    outside the workspace (not `valid`) cleared, scaled to a maximum of 1 over the views."""
+    a = np.where(np.asarray(robot_mask, bool) | ~np.asarray(valid, bool), 0.0, np.asarray(affordance, np.float32))
+    a = a / max(float(a.max()), MIN_MAP_PEAK)
+    return (2.0 * a - 1.0).astype(np.float32)[:, None]
+
+
+def visual_input(obs: str, rgb=None, part_mask=None, affordance=None, dinov2=None, robot_mask=None,
+                 valid=None) -> np.ndarray:
+    """The per-camera visual array the model takes for observation type `obs` (see the module docstring);
+    ``affordance`` also needs the step's `robot_mask` and workspace mask `valid`."""
     if obs == "rgb":
         return np.moveaxis(rgb.astype(np.float32) / 127.5 - 1.0, -1, 1)
     if obs == "oracle":
         return (2.0 * np.asarray(part_mask, np.float32) - 1.0)[:, None]
     if obs == "affordance":
-        return (2.0 * np.asarray(affordance, np.float32) - 1.0)[:, None]
+        return affordance_channel(affordance, robot_mask, valid)
     if obs == "dinov2":
         return np.asarray(dinov2, np.float32)
     raise errors.ConfigError(f"unknown observation {obs!r}")
@@ -116,12 +130,14 @@ class ObservationEncoder:
         rgb = np.stack([cams[c]["rgb"] for c in self.cameras])
         depth = np.stack([cams[c]["depth"] for c in self.cameras])
         xyz = np.stack([cams[c]["xyz"] for c in self.cameras])
+        geom, valid = geometry_channels(depth, xyz, self.low, self.high)
         extra = {}
         if self.obs == "oracle":
             extra["part_mask"] = np.stack([cams[c]["part_mask"] for c in self.cameras]).astype(bool)
         elif self.obs in ("affordance", "dinov2"):
             extra[self.obs] = self.backbone(rgb, observation["instruction"])[self.obs]
-        geom, valid = geometry_channels(depth, xyz, self.low, self.high)
+        if self.obs == "affordance":
+            extra.update(robot_mask=np.stack([cams[c]["robot_mask"] for c in self.cameras]).astype(bool), valid=valid)
         return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": valid[None],
                 "proprio": proprio_features(observation["proprio"], self.low, self.high)[None],
                 "step": np.array([int(observation["step"])])}

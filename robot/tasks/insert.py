@@ -43,11 +43,9 @@ class InsertTask(Task):
         holder = objects.add_cup(spec, "holder") if setting == "category" else objects.add_pencil_holder(spec, "holder")
         item = carrot if setting == "instruction" else marker
         n, h = item.kind, holder.kind
-        steps = [Step(f"reach for the {n}", f"{item.name}/{n}"), Step(f"grasp the {n}", f"{item.name}/{n}"),
-                 Step(f"lift the {n}", f"{item.name}/{n}"),
-                 Step(f"hold the {n} upright above the {h}", f"holder/{h}"),
-                 Step(f"insert the {n} into the {h}", f"holder/{h}"),
-                 Step(f"move the gripper away from the {h}", f"holder/{h}")]
+        steps = [Step(f"body of the {n} -- region to grasp and lift", f"{item.name}/{n}")] * 3 + \
+            [Step(f"opening of the {h} -- region to put the {n} into", f"holder/{h}")] * 3
+        # reach, grasp, lift; hold it upright above the holder, insert, move the gripper away
         return Scene({"marker": marker, "carrot": carrot, "holder": holder, "item": item}, steps)
 
     def randomize(self, env, rng) -> dict:

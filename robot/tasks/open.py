@@ -35,9 +35,8 @@ class OpenTask(Task):
         style = {"instance": objects.CABINET_B, "category": objects.FRIDGE}.get(setting, objects.CABINET)
         cabinet = objects.add_cabinet(spec, "cabinet", style)
         k = cabinet.kind
-        steps = [Step(f"reach for the handle of the {k}", "cabinet/handle"),
-                 Step(f"grasp the handle of the {k}", "cabinet/handle"),
-                 Step(f"pull the {k} door open", "cabinet/door")]
+        steps = [Step(f"handle of the {k} -- region to grasp and pull open", "cabinet/handle")] * 2 + \
+            [Step(f"door of the {k} -- region to pull open", "cabinet/door")]  # reach, grasp; pull
         return Scene({"cabinet": cabinet}, steps)
 
     def randomize(self, env, rng) -> dict:

@@ -3,7 +3,8 @@
 Scene: a bottle, a bowl and a pot plant. Bottle at (0.45, 0) and the two containers at (0.5, +-0.2), each moved
 uniformly within +-5 cm in x and +-3 cm in y; bowl and plant swap sides at random.
 Settings: ``instance`` uses LIBERO's wine bottle and another bowl, ``category`` robosuite's soda can, and
-``instruction`` asks to water the plant instead.
+``instruction`` asks to water the plant instead. Each step's instruction names the region it is about, in the
+affordance model's "part -- purpose" form.
 Success: the vessel is tilted past horizontal (its opening lower than its base centre: liquid runs out, however
 full it is) and its opening is over the target container, within the rim and at most 15 cm above it.
 """
@@ -42,11 +43,11 @@ class PourTask(Task):
         plant = objects.add_pot_plant(spec, "plant")
         target = plant if setting == "instruction" else bowl
         n = vessel.kind
-        spout = "spout" if n == "bottle" else f"{n}'s opening"
         target_part = "plant/soil" if target is plant else "bowl/bowl"
-        steps = [Step(f"reach for the {n}", f"vessel/{n}"), Step(f"grasp the {n}", f"vessel/{n}"),
-                 Step(f"align the {spout} with the {target.kind}", target_part),
-                 Step("water the plant" if target is plant else "pour into the bowl", target_part)]
+        into = "soil of the plant -- region to water" if target is plant else \
+            "inside of the bowl -- region to pour liquid into"
+        steps = [Step(f"body of the {n} -- region to grasp and hold", f"vessel/{n}")] * 2 + \
+            [Step(into, target_part)] * 2  # reach, grasp; bring the opening over the target, tilt
         return Scene({"vessel": vessel, "bowl": bowl, "plant": plant, "target": target}, steps)
 
     def randomize(self, env, rng) -> dict:

@@ -32,9 +32,11 @@ def test_observation_matches_spaces(insert_cam_env):
     assert view["rgb"].shape == (32, 40, 3) and view["rgb"].dtype == np.uint8
     assert view["depth"].shape == (32, 40) and view["xyz"].shape == (32, 40, 3)
     assert obs["proprio"].shape == (9,)
-    assert obs["instruction"] == info["instruction"] == "reach for the marker"
+    assert obs["instruction"] == info["instruction"] == "body of the marker -- region to grasp and lift"
     assert obs["step"] == 0
     assert any(v["part_mask"].any() for v in obs["cameras"].values())  # the marker is in view
+    assert any(v["robot_mask"].any() for v in obs["cameras"].values())  # so is the arm
+    assert not any((v["robot_mask"] & v["part_mask"]).any() for v in obs["cameras"].values())
     assert env.action_space.contains(env.action_space.sample())
 
 

@@ -44,8 +44,17 @@ def test_visual_inputs_are_in_minus_one_one():
     mask[0, 1, 1] = True
     m = visual_input("oracle", part_mask=mask)
     assert m.shape == (2, 1, 4, 5) and set(np.unique(m)) == {-1.0, 1.0} and m[0, 0, 1, 1] == 1
-    a = visual_input("affordance", affordance=np.full((2, 4, 5), 0.25, np.float32))
-    np.testing.assert_allclose(a, -0.5)
+    aff = np.full((2, 4, 5), 0.1, np.float32)
+    aff[1, 2, 2], aff[0, 0, 0], aff[0, 3, 3] = 0.2, 0.9, 0.8
+    robot, valid = np.zeros((2, 4, 5), bool), np.ones((2, 4, 5), bool)
+    robot[0, 0, 0], valid[0, 3, 3] = True, False  # the two strongest responses: on the arm, outside the box
+    a = visual_input("affordance", affordance=aff, robot_mask=robot, valid=valid)
+    assert a.shape == (2, 1, 4, 5)
+    assert a[0, 0, 0, 0] == a[0, 0, 3, 3] == -1  # cleared
+    assert a[1, 0, 2, 2] == 1 and a.max() == 1  # scaled to the strongest remaining response over the views
+    np.testing.assert_allclose(a[0, 0, 1, 1], 2 * 0.1 / 0.2 - 1, atol=1e-6)
+    empty = visual_input("affordance", affordance=np.zeros((2, 4, 5)), robot_mask=robot, valid=valid)
+    assert (empty == -1).all()  # an empty map is not blown up
     with pytest.raises(errors.ConfigError):
         visual_input("depth", rgb=rgb)
 
@@ -77,3 +86,15 @@ def test_encoder_on_a_real_observation(insert_cam_env):
     assert (marker & x["valid"][0]).sum() > 0  # the step's part lies among the candidate points
     with pytest.raises(errors.ConfigError):
         ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high)
+
+
+def test_affordance_encoder_clears_the_robot(insert_cam_env, tiny_bundle):
+    import uad_lite
+
+    obs, _ = insert_cam_env.reset(seed=3)
+    ws = insert_cam_env.task.workspace
+    enc = ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high, uad_lite.load(tiny_bundle.path))
+    x = enc(obs)
+    robot = np.stack([obs["cameras"][c]["robot_mask"] for c in insert_cam_env.camera_names]).astype(bool)
+    assert robot.any() and (x["visual"][0, :, 0][robot] == -1).all()
+    assert (x["visual"][0, :, 0][~x["valid"][0]] == -1).all() and x["visual"].max() == 1

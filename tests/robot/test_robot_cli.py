@@ -41,7 +41,8 @@ def test_expert_json_and_demos(capsys, tmp_path):
         k = len(d["action"])
         assert d["rgb"].shape == (k, 2, 24, 32, 3) and d["depth"].shape == (k, 2, 24, 32)
         assert d["part_mask"].dtype == bool and d["proprio"].shape == (k, 9)
-        assert d["instruction"][0] == "reach for the handle of the cabinet" and bool(d["success"])
+        assert d["instruction"][0] == "handle of the cabinet -- region to grasp and pull open" and bool(d["success"])
+        assert d["robot_mask"].shape == d["part_mask"].shape and d["robot_mask"].any()
     assert episode.with_suffix(".png").exists()
     mtime = episode.stat().st_mtime_ns
     assert main(["robot", "demos", "--task", "open", "--n", "1", "--out", str(out), "--size", "24", "32"]) == 0
