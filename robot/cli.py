@@ -68,6 +68,7 @@ def _add_policy_parsers(rsub, common) -> None:
     e.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
     e.add_argument("--bundle", type=Path, help="the bundle the policy was trained with (default: the default bundle)")
     e.add_argument("--record", type=Path, help="JSON file of finished trials: a rerun continues from it")
+    e.add_argument("--sheets", type=Path, help="folder for a PNG per trial of what the policy saw at each keyframe")
     e.add_argument("--json", action="store_true", help="print a JSON object with success_rate and outcomes")
     e.set_defaults(func=_eval)
 
@@ -119,7 +120,7 @@ def _eval(args) -> int:
 
     result = evaluate_policy(args.task, args.setting, args.obs, trials=args.trials, seed=args.seed,
                              checkpoint=args.checkpoint, bundle=args.bundle, record=args.record,
-                             progress=not args.json)
+                             progress=not args.json, sheets=args.sheets)
     if args.json:
         print(json.dumps(result))
     else:

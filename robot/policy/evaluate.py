@@ -3,7 +3,9 @@
 Each trial resets the environment with its seed (seeds `seed` .. `seed + trials - 1`, a stream per setting that
 is disjoint from the demonstrations') and runs the policy's keyframes until the task's success check passes
 or the task's keyframe budget is spent. With a `record` file, each finished trial is saved at once (atomic
-rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial.
+rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial. With `sheets`, each
+trial also leaves a PNG of what the policy saw: one row per keyframe, one column per camera, the affordance
+(or oracle) channel tinted red over the camera image.
 """
 
 from __future__ import annotations
@@ -65,25 +67,45 @@ class PolicyAgent:
         from .model import decode_action
 
         torch = self._torch
-        x = {k: torch.from_numpy(v) for k, v in self.encoder(observation).items()}
+        self.last_input = self.encoder(observation)
+        x = {k: torch.from_numpy(v) for k, v in self.last_input.items()}
         with torch.no_grad():
             out = self.policy(self.policy.visual(x["visual"]), x["geom"], x["valid"], x["proprio"], x["step"])
         return decode_action(out, observation["proprio"])
 
 
-def run_episode(env, agent: PolicyAgent, seed: int) -> dict:
-    """One trial: reset with `seed`, act until success or the keyframe budget; the outcome."""
+def run_episode(env, agent: PolicyAgent, seed: int, sheet: Path | None = None) -> dict:
+    """One trial: reset with `seed`, act until success or the keyframe budget; the outcome (and, with `sheet`,
+    a PNG of the policy's observations)."""
     t0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
     success, keyframes, check = False, 0, {}
+    seen = []
     while True:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs))
+        action = agent.act(obs)
+        if sheet is not None:
+            weight = (agent.last_input["visual"][0, :, 0] + 1) / 2 if agent.obs in ("affordance", "oracle") else None
+            seen.append((np.stack([obs["cameras"][c]["rgb"] for c in agent.cameras]), weight))
+        obs, _, terminated, truncated, info = env.step(action)
         keyframes += 1
         success, check = bool(info["success"]), info["check"]
         if terminated or truncated:
             break
+    if sheet is not None:
+        _save_sheet(seen, Path(sheet))
     return {"seed": seed, "success": success, "keyframes": keyframes, "check": check,
             "wall_s": round(time.perf_counter() - t0, 2)}
+
+
+def _save_sheet(seen: list, path: Path) -> None:
+    from PIL import Image
+
+    from ..demos import contact_sheet
+
+    rgb = np.stack([r for r, _ in seen])
+    weights = None if seen[0][1] is None else np.stack([w for _, w in seen])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(contact_sheet(rgb, weights)).save(path)
 
 
 def _write_json(path: Path, obj) -> None:
@@ -95,8 +117,10 @@ def _write_json(path: Path, obj) -> None:
 
 def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: int = 0,
                     checkpoint: Path | None = None, bundle=None, record: Path | None = None,
-                    progress: bool = False, threads: int = 2) -> dict:
+                    progress: bool = False, threads: int = 2, sheets: Path | None = None) -> dict:
     """Success rate of the trained `obs` policy of `task` in `setting` over `trials` seeded episodes.
+
+    `sheets`: a folder for a PNG per trial run (``<task>-<setting>-<obs>-<seed>.png``) of what the policy saw.
 
     Returns ``{"task", "setting", "obs", "trials", "success_rate", "outcomes": [...], "checkpoint", ...}``.
     """
@@ -130,7 +154,8 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
     try:
         for s in seeds:
             if s not in done:
-                done[s] = run_episode(env, agent, s)
+                sheet = None if sheets is None else Path(sheets) / f"{task}-{setting}-{obs}-{s:05d}.png"
+                done[s] = run_episode(env, agent, s, sheet=sheet)
                 if record is not None:
                     _write_json(Path(record), {**key, "outcomes": sorted(done.values(), key=lambda o: o["seed"])})
             outcomes.append(done[s])

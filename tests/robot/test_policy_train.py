@@ -128,8 +128,13 @@ def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bu
     train_policy("insert", "dinov2", demos_dir=tiny_demos, checkpoint=tmp_path / "insert-dinov2.pt",
                  bundle=tiny_bundle.path, model_config=TINY, progress=False, config=config)
     assert cache[0].stat().st_mtime_ns == mtime  # the second observation reused the cached backbone pass
-    result = evaluate_policy("insert", "instruction", "affordance", trials=1, checkpoint=ckpt, bundle=tiny_bundle.path)
+    result = evaluate_policy("insert", "instruction", "affordance", trials=1, checkpoint=ckpt, bundle=tiny_bundle.path,
+                             sheets=tmp_path / "sheets")
     assert result["bundle"]["name"] == tiny_bundle.name and len(result["outcomes"]) == 1
+    from PIL import Image
+
+    sheet = Image.open(tmp_path / "sheets" / "insert-instruction-affordance-00000.png")
+    assert sheet.size == (3 * 32, result["outcomes"][0]["keyframes"] * 32)  # cameras x keyframes of what it saw
 
     other = tmp_path / "other-bundle"
     shutil.copytree(tiny_bundle.path, other)
