@@ -132,11 +132,10 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
 
 
 def contact_sheet(rgb: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:
-    """One row per keyframe, one column per camera; `masks` (bool, or weights in [0, 1]) tinted red where given."""
+    """One row per keyframe, one column per camera; the step's part mask tinted red where given."""
     img = rgb.astype(np.float32)
     if masks is not None:
-        w = 0.45 * np.asarray(masks, np.float32)[..., None]
-        img = (1.0 - w) * img + w * np.array([255.0, 0.0, 0.0])
+        img = np.where(masks[..., None], 0.55 * img + 0.45 * np.array([255.0, 0.0, 0.0]), img)
     rows = [np.concatenate(list(row), axis=1) for row in img.astype(np.uint8)]
     return np.concatenate(rows, axis=0)
 

@@ -4,8 +4,8 @@ Each trial resets the environment with its seed (seeds `seed` .. `seed + trials 
 is disjoint from the demonstrations') and runs the policy's keyframes until the task's success check passes
 or the task's keyframe budget is spent. With a `record` file, each finished trial is saved at once (atomic
 rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial. With `sheets`, each
-trial also leaves a PNG of what the policy saw: one row per keyframe, one column per camera, the affordance
-(or oracle) channel tinted red over the camera image.
+trial also leaves a PNG of what the policy saw: one column per camera, per keyframe a row of camera images and
+(for the affordance and oracle observations) a row of that channel.
 """
 
 from __future__ import annotations
@@ -98,14 +98,18 @@ def run_episode(env, agent: PolicyAgent, seed: int, sheet: Path | None = None) -
 
 
 def _save_sheet(seen: list, path: Path) -> None:
+    """Camera images, one row per keyframe; for one-channel observations each row is followed by the channel."""
     from PIL import Image
 
     from ..demos import contact_sheet
 
-    rgb = np.stack([r for r, _ in seen])
-    weights = None if seen[0][1] is None else np.stack([w for _, w in seen])
+    rows = []
+    for rgb, weight in seen:
+        rows.append(rgb)
+        if weight is not None:
+            rows.append(np.repeat((255 * weight[..., None]).astype(np.uint8), 3, axis=-1))
     path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(contact_sheet(rgb, weights)).save(path)
+    Image.fromarray(contact_sheet(np.stack(rows))).save(path)
 
 
 def _write_json(path: Path, obj) -> None:

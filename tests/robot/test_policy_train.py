@@ -134,7 +134,7 @@ def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bu
     from PIL import Image
 
     sheet = Image.open(tmp_path / "sheets" / "insert-instruction-affordance-00000.png")
-    assert sheet.size == (3 * 32, result["outcomes"][0]["keyframes"] * 32)  # cameras x keyframes of what it saw
+    assert sheet.size == (3 * 32, 2 * result["outcomes"][0]["keyframes"] * 32)  # cameras x (image, map) per keyframe
 
     other = tmp_path / "other-bundle"
     shutil.copytree(tiny_bundle.path, other)
