@@ -46,7 +46,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(args.threads)
     model = uad_lite.load(args.bundle, num_threads=args.threads)
-    env = make("pour", "train", camera_size=CAMERA_SIZE, part_masks=True)
+    env = make("pour", "train", camera_size=CAMERA_SIZE, part_masks=True, robot_masks=True)
     obs, _ = env.reset(seed=0)
     ws = env.task.workspace
     print(f"machine: {platform.machine()}, {platform.processor() or platform.platform()}; torch {torch.__version__}, "

@@ -88,7 +88,7 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
     if n < 1:
         raise errors.ConfigError(f"n must be at least 1, got {n}")
     out = Path(out)
-    env = make(task, setting, camera_size=camera_size, part_masks=True)
+    env = make(task, setting, camera_size=camera_size, part_masks=True, robot_masks=True)
     names = env.camera_names
     seeds = list(range(seed, seed + n))
     todo = [s for s in seeds if not (out / f"episode_{s:05d}.npz").exists()]

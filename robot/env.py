@@ -7,9 +7,10 @@ rotation vector (rad) and the gripper command (>= 0.5 closes). Each `step` execu
 Observation (a dict): ``proprio`` = TCP position, TCP quaternion (w, x, y, z), finger opening (m), gripper
 command; ``step`` = index of the current keyframe step; ``instruction`` = that step's language instruction;
 and, when cameras are on, ``cameras[name]`` with ``rgb`` (H x W x 3 uint8), ``depth`` (H x W float32, m; 0 where
-no surface was hit), ``xyz`` (H x W x 3 float32, world frame; 0 there too), ``robot_mask`` (H x W int8: pixels of
-the robot itself, as a real robot knows them from its kinematics and meshes) and, with ``part_masks=True``,
-``part_mask`` (H x W int8: pixels of the object part the current step is about). Camera intrinsics and extrinsics are in `camera_info()`.
+no surface was hit), ``xyz`` (H x W x 3 float32, world frame; 0 there too), with ``part_masks=True`` ``part_mask``
+(H x W int8: pixels of the object part the current step is about) and with ``robot_masks=True`` ``robot_mask``
+(H x W int8: pixels of the robot itself, as a real robot knows them from its joint angles and meshes). The masks
+come from one segmentation pass per camera, rendered only when one of them is asked for. Camera intrinsics and extrinsics are in `camera_info()`.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ class PandaTaskEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str = "pour", setting: str = "train", camera_size: tuple[int, int] | None = (224, 224),
-                 part_masks: bool = False, render_mode: str | None = None, render_size: tuple[int, int] = (240, 320)):
+                 part_masks: bool = False, robot_masks: bool = False, render_mode: str | None = None,
+                 render_size: tuple[int, int] = (240, 320)):
         import mujoco
 
         self._mj = mujoco
@@ -49,9 +51,10 @@ class PandaTaskEnv(gym.Env):
                                      f"choose from {', '.join(self.task.settings)}")
         if render_mode not in (None, "rgb_array"):
             raise errors.ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if part_masks and camera_size is None:
-            raise errors.ConfigError("part_masks needs cameras (camera_size)")
-        self.setting, self.render_mode, self.with_part_masks = setting, render_mode, part_masks
+        if (part_masks or robot_masks) and camera_size is None:
+            raise errors.ConfigError("part_masks and robot_masks need cameras (camera_size)")
+        self.setting, self.render_mode = setting, render_mode
+        self.with_part_masks, self.with_robot_masks = part_masks, robot_masks
         self.render_size = tuple(render_size)
         spec = panda.panda_spec()
         spec.option.timestep = 0.002
@@ -92,10 +95,11 @@ class PandaTaskEnv(gym.Env):
             h, w = camera_size
             per = {"rgb": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
                    "depth": spaces.Box(0, np.inf, shape=(h, w), dtype=np.float32),
-                   "xyz": spaces.Box(-np.inf, np.inf, shape=(h, w, 3), dtype=np.float32),
-                   "robot_mask": spaces.MultiBinary((h, w))}
+                   "xyz": spaces.Box(-np.inf, np.inf, shape=(h, w, 3), dtype=np.float32)}
             if part_masks:
                 per["part_mask"] = spaces.MultiBinary((h, w))
+            if robot_masks:
+                per["robot_mask"] = spaces.MultiBinary((h, w))
             obs["cameras"] = spaces.Dict({n: spaces.Dict(dict(per)) for n in self.camera_names})
         self.observation_space = spaces.Dict(obs)
 
@@ -258,11 +262,13 @@ class PandaTaskEnv(gym.Env):
                 depth[depth >= far] = 0.0  # no surface (background): no return, as a depth camera reports it
                 xyz = cam.depth_to_world(depth, rig.K[n], rig.extrinsics(self.data, n))
                 xyz[depth == 0] = 0.0
-                ids = rig.geom_ids(self.data, n)
-                views[n] = {"rgb": rig.rgb(self.data, n), "depth": depth, "xyz": xyz,
-                            "robot_mask": np.isin(ids, self._robot_geoms).astype(np.int8)}
-                if part is not None:
-                    views[n]["part_mask"] = np.isin(ids, part).astype(np.int8)
+                views[n] = {"rgb": rig.rgb(self.data, n), "depth": depth, "xyz": xyz}
+                if self.with_part_masks or self.with_robot_masks:
+                    ids = rig.geom_ids(self.data, n)
+                    if part is not None:
+                        views[n]["part_mask"] = np.isin(ids, part).astype(np.int8)
+                    if self.with_robot_masks:
+                        views[n]["robot_mask"] = np.isin(ids, self._robot_geoms).astype(np.int8)
             obs["cameras"] = views
         return obs
 

@@ -147,7 +147,8 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
         previous = json.loads(Path(record).read_text())
         if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
             done = {o["seed"]: o for o in previous["outcomes"]}
-    env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle")
+    env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle",
+               robot_masks=obs == "affordance")
     seeds = range(seed, seed + trials)
     bar = None
     if progress:

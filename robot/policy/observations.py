@@ -137,6 +137,9 @@ class ObservationEncoder:
         elif self.obs in ("affordance", "dinov2"):
             extra[self.obs] = self.backbone(rgb, observation["instruction"])[self.obs]
         if self.obs == "affordance":
+            if "robot_mask" not in cams[self.cameras[0]]:
+                raise errors.ConfigError("the affordance observation needs the robot's pixels: make the environment "
+                                         "with robot_masks=True")
             extra.update(robot_mask=np.stack([cams[c]["robot_mask"] for c in self.cameras]).astype(bool), valid=valid)
         return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": valid[None],
                 "proprio": proprio_features(observation["proprio"], self.low, self.high)[None],

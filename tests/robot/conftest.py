@@ -24,6 +24,6 @@ def insert_cam_env():
     """An insert environment with tiny cameras and part masks."""
     from uad_lite.robot import make
 
-    env = make("insert", "train", camera_size=(32, 40), part_masks=True)
+    env = make("insert", "train", camera_size=(32, 40), part_masks=True, robot_masks=True)
     yield env
     env.close()

@@ -98,3 +98,7 @@ def test_affordance_encoder_clears_the_robot(insert_cam_env, tiny_bundle):
     robot = np.stack([obs["cameras"][c]["robot_mask"] for c in insert_cam_env.camera_names]).astype(bool)
     assert robot.any() and (x["visual"][0, :, 0][robot] == -1).all()
     assert (x["visual"][0, :, 0][~x["valid"][0]] == -1).all() and x["visual"].max() == 1
+    for view in obs["cameras"].values():
+        del view["robot_mask"]
+    with pytest.raises(errors.ConfigError, match="robot_masks=True"):
+        enc(obs)
