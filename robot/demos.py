@@ -3,8 +3,8 @@
 Demonstrations are one compressed ``.npz`` per episode (written to a temporary file, then renamed, so a killed
 run leaves only whole episodes and a rerun skips them). Arrays, for K keyframes and C cameras in
 ``cameras`` order: ``rgb`` (K, C, H, W, 3) uint8, ``depth`` (K, C, H, W) float32 metres, ``part_mask`` and
-``robot_mask`` (K, C, H, W) bool, ``proprio`` (K, 9), ``action`` (K, 7), ``instruction`` (K,) and ``part`` (K,) strings, each
-observation taken *before* its keyframe's action; ``intrinsics`` (C, 3, 3), ``extrinsics`` (C, 4, 4)
+``robot_mask`` (K, C, H, W) bool, ``proprio`` (K, 9), ``action`` (K, 7), ``instruction`` (K,) and ``part`` (K,)
+strings, each observation taken *before* its keyframe's action; ``intrinsics`` (C, 3, 3), ``extrinsics`` (C, 4, 4)
 camera-to-world (OpenCV convention; world points per pixel via `cameras.depth_to_world`), ``final_proprio``,
 ``success`` and ``seed``. A PNG contact sheet of each episode is written beside it.
 """

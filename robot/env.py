@@ -10,7 +10,8 @@ and, when cameras are on, ``cameras[name]`` with ``rgb`` (H x W x 3 uint8), ``de
 no surface was hit), ``xyz`` (H x W x 3 float32, world frame; 0 there too), with ``part_masks=True`` ``part_mask``
 (H x W int8: pixels of the object part the current step is about) and with ``robot_masks=True`` ``robot_mask``
 (H x W int8: pixels of the robot itself, as a real robot knows them from its joint angles and meshes). The masks
-come from one segmentation pass per camera, rendered only when one of them is asked for. Camera intrinsics and extrinsics are in `camera_info()`.
+come from one segmentation pass per camera, rendered only when one of them is asked for. Camera intrinsics and
+extrinsics are in `camera_info()`.
 """
 
 from __future__ import annotations

@@ -93,7 +93,8 @@ def test_affordance_encoder_clears_the_robot(insert_cam_env, tiny_bundle):
 
     obs, _ = insert_cam_env.reset(seed=3)
     ws = insert_cam_env.task.workspace
-    enc = ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high, uad_lite.load(tiny_bundle.path))
+    model = uad_lite.load(tiny_bundle.path)
+    enc = ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high, model)
     x = enc(obs)
     robot = np.stack([obs["cameras"][c]["robot_mask"] for c in insert_cam_env.camera_names]).astype(bool)
     assert robot.any() and (x["visual"][0, :, 0][robot] == -1).all()
