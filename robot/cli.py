@@ -48,7 +48,7 @@ def add_parser(sub) -> None:
 
 def _add_policy_parsers(rsub, common) -> None:
     """``robot train``, ``robot eval`` and ``robot study``: the keyframe policies of `uad_lite.robot.policy`."""
-    obs_help = "observation: affordance, rgb, dinov2 or oracle"
+    obs_help = "observation: affordance, rgb, dinov2, oracle or geometry"
     t = rsub.add_parser("train", help="train a keyframe policy on 10 demonstrations (resumable)")
     t.add_argument("--task", required=True, help="pour, open or insert")
     t.add_argument("--obs", required=True, help=obs_help)
@@ -74,7 +74,7 @@ def _add_policy_parsers(rsub, common) -> None:
 
     s = rsub.add_parser("study", help="train every policy and evaluate it in every setting; table and bar chart")
     s.add_argument("--tasks", nargs="+", default=None, help="default: pour open insert")
-    s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle")
+    s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle geometry")
     s.add_argument("--trials", type=int, default=15, help="episodes per (task, setting, observation) (default 15)")
     s.add_argument("--out", type=Path, help="results folder (default $UAD_LITE_HOME/robot/study)")
     s.add_argument("--chart", type=Path, help="also write the bar chart here (PNG)")

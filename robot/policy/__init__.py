@@ -1,10 +1,10 @@
 """Keyframe policies that see the scene through task-conditioned affordance maps, and the paper's baselines.
 
-A multi-view transformer in the spirit of RVT maps, per camera, a visual representation (the affordance map of
-the current step's instruction, RGB, DINOv2 features reduced to 3 channels by a learned 1x1 convolution, or the
-ground-truth mask of the step's part) plus depth, world xyz and pixel coordinates, and the proprioception, to
-the next keyframe: TCP pose and gripper command. It is trained by imitation on 10 expert demonstrations per
-task and evaluated in the paper's generalisation settings.
+A multi-view transformer in the spirit of RVT maps, per camera, a visual representation (the affordance map of the
+current step's instruction, RGB, DINOv2 features reduced to 3 channels by a learned 1x1 convolution, the
+ground-truth mask of the step's part, or nothing: the geometry-only control) plus depth, world xyz and pixel
+coordinates, and the proprioception, to the next keyframe: TCP pose and gripper command. It is trained by
+imitation on 10 expert demonstrations per task and evaluated in the paper's generalisation settings.
 
 >>> from uad_lite.robot.policy import train_policy, evaluate_policy
 >>> train_policy("pour", "affordance")                              # writes policies/pour-affordance.pt
@@ -20,7 +20,7 @@ from pathlib import Path
 from ...bundle import home
 from ...errors import ConfigError
 
-OBSERVATIONS = ("affordance", "rgb", "dinov2", "oracle")
+OBSERVATIONS = ("affordance", "rgb", "dinov2", "oracle", "geometry")
 # The paper's generalisation settings (the training distribution itself is not part of the study).
 STUDY_SETTINGS = ("pose", "instance", "category", "instruction")
 

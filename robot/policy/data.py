@@ -20,8 +20,8 @@ from ... import errors
 from ..cameras import depth_to_world
 from ..demos import atomic_save_npz
 from . import robot_home
-from .observations import BackboneViews, bundle_fingerprint, geometry_channels, proprio_features, rotation_matrix, \
-    visual_input
+from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_VERSIONS, BackboneViews, bundle_fingerprint, \
+    geometry_channels, object_mask, proprio_features, rotation_matrix, visual_input
 
 EULER = "yxz"  # for the demos' rotation changes the middle angle stays within 14 degrees: far from gimbal lock
 
@@ -52,9 +52,10 @@ def episode_files(demos_dir: Path) -> list[Path]:
     return files
 
 
-def _episode_digest(rgb: np.ndarray, instructions: list[str]) -> str:
+def _episode_digest(rgb: np.ndarray, instructions: list[str], low, high) -> str:
     h = hashlib.sha256(np.ascontiguousarray(rgb).tobytes())
     h.update("\n".join(instructions).encode())
+    h.update(repr((tuple(low), tuple(high), OBSERVATION_VERSIONS["affordance"], CROP_FILL, CROP_SIZE)).encode())
     return h.hexdigest()[:16]
 
 
@@ -62,11 +63,34 @@ def feature_cache_dir(bundle, task: str) -> Path:
     return robot_home() / "features" / f"{bundle.name}-{bundle_fingerprint(bundle)}" / task
 
 
-def cached_backbone_views(files: list[Path], model, cache_dir: Path, progress: bool = True) -> list[dict]:
-    """Per episode: ``affordance`` (K, V, H, W) and ``dinov2`` (K, V, C, r, c), computed once and cached.
+def episode_geometry(d, low, high) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geometry channels (K, V, 4, H, W), workspace masks (K, V, H, W) and world points (K, V, H, W, 3; 0 where
+    nothing was hit) of every frame of a demo file `d`."""
+    depth, K, T = d["depth"], d["intrinsics"], d["extrinsics"]
+    geoms, valids, points = [], [], []
+    for k in range(len(depth)):
+        xyz = np.stack([depth_to_world(depth[k, v], K[v], T[v]) for v in range(len(K))])
+        xyz[depth[k] == 0] = 0.0
+        geom, valid = geometry_channels(depth[k], xyz, low, high)
+        geoms.append(geom)
+        valids.append(valid)
+        points.append(xyz.astype(np.float32))
+    return np.stack(geoms), np.stack(valids), np.stack(points)
 
-    A cache file holds a digest of its episode's images and instructions, so re-recorded demonstrations are
-    recomputed.
+
+def _robot_mask(d, path: Path) -> np.ndarray:
+    if "robot_mask" not in d:
+        raise errors.DatasetError(f"{path} has no robot_mask (recorded by an older uad-lite): record the "
+                                  "demonstrations again with `uad-lite robot demos`")
+    return d["robot_mask"]
+
+
+def cached_backbone_views(files: list[Path], model, cache_dir: Path, low, high, progress: bool = True) -> list[dict]:
+    """Per episode: ``affordance`` (K, V, H, W) per-object maps and ``dinov2`` (K, V, C, r, c), computed once
+    and cached.
+
+    A cache file holds a digest of its episode's images and instructions, the workspace box and the map
+    method, so re-recorded demonstrations or a new map method are recomputed.
     """
     views = BackboneViews(model)
     out = []
@@ -78,16 +102,19 @@ def cached_backbone_views(files: list[Path], model, cache_dir: Path, progress: b
     for f in it:
         with np.load(f) as d:
             rgb, instructions = d["rgb"], [str(s) for s in d["instruction"]]
-        digest = _episode_digest(rgb, instructions)
-        path = Path(cache_dir) / f.name
-        if path.exists():
-            with np.load(path) as c:
-                if str(c["digest"]) == digest:
-                    out.append({"affordance": c["affordance"].astype(np.float32), "dinov2": c["dinov2"]})
-                    continue
-        per = [views(frame, text) for frame, text in zip(rgb, instructions)]
-        entry = {"affordance": np.stack([p["affordance"] for p in per]).astype(np.float16),
-                 "dinov2": np.stack([p["dinov2"] for p in per]).astype(np.float16)}
+            digest = _episode_digest(rgb, instructions, low, high)
+            path = Path(cache_dir) / f.name
+            if path.exists():
+                with np.load(path) as c:
+                    if str(c["digest"]) == digest:
+                        out.append({"affordance": c["affordance"].astype(np.float32), "dinov2": c["dinov2"]})
+                        continue
+            _, valid, points = episode_geometry(d, low, high)
+            objects = object_mask(valid, _robot_mask(d, f))
+        aff = [views.affordance(image, obj, pts, text)
+               for image, obj, pts, text in zip(rgb, objects, points, instructions)]
+        entry = {"affordance": np.stack(aff).astype(np.float16),
+                 "dinov2": np.stack([views.dinov2(frame) for frame in rgb]).astype(np.float16)}
         atomic_save_npz(path, **entry, digest=digest)
         out.append({"affordance": entry["affordance"].astype(np.float32), "dinov2": entry["dinov2"]})
     return out
@@ -112,7 +139,7 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
         if model is None:
             raise errors.ConfigError(f"the {obs} observation needs a uad-lite model (bundle)")
         backbone = cached_backbone_views(files, model, cache_dir or feature_cache_dir(model.bundle, _task_of(files)),
-                                         progress=progress)
+                                         low, high, progress=progress)
     parts: dict[str, list] = {k: [] for k in ("visual", "geom", "valid", "proprio", "step", "target_pos",
                                               "target_rot", "target_grip", "episode")}
     cameras = None
@@ -123,17 +150,12 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
                 cameras = names
             elif names != cameras:
                 raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
-            rgb, depth, masks = d["rgb"], d["depth"], d["part_mask"]
-            if obs == "affordance" and "robot_mask" not in d:
-                raise errors.DatasetError(f"{f} has no robot_mask (recorded by an older uad-lite): record the "
-                                          "demonstrations again with `uad-lite robot demos`")
-            robot = d["robot_mask"] if obs == "affordance" else None
-            K, T = d["intrinsics"], d["extrinsics"]
+            rgb, masks = d["rgb"], d["part_mask"]
+            robot = _robot_mask(d, f) if obs == "affordance" else None
+            geoms, valids, _ = episode_geometry(d, low, high)
             proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
         for k in range(len(action)):
-            xyz = np.stack([depth_to_world(depth[k, v], K[v], T[v]) for v in range(len(names))])
-            xyz[depth[k] == 0] = 0.0
-            geom, valid = geometry_channels(depth[k], xyz, low, high)
+            geom, valid = geoms[k], valids[k]
             extra = {"dinov2": backbone[i]["dinov2"][k]} if obs == "dinov2" else \
                 {"affordance": backbone[i]["affordance"][k], "robot_mask": robot[k], "valid": valid} \
                 if obs == "affordance" else {}

@@ -20,7 +20,7 @@ import numpy as np
 from ... import errors
 from . import check_observation, default_checkpoint
 from .observations import ObservationEncoder, bundle_fingerprint
-from .train import load_checkpoint
+from .train import check_observation_version, load_checkpoint
 
 
 class PolicyAgent:
@@ -37,6 +37,7 @@ class PolicyAgent:
         if not state["complete"]:
             raise errors.ConfigError(f"{self.path} is unfinished (step {state['step']} of "
                                      f"{state['train_config']['steps']}); rerun `uad-lite robot train` to finish it")
+        check_observation_version(state, self.path)
         self.task, self.obs, self.cameras = state["task"], state["obs"], list(state["cameras"])
         self.config = PolicyConfig.from_dict(state["model_config"])
         self.policy = KeyframePolicy(self.config)

@@ -3,18 +3,30 @@ coordinates, and a proprioception vector; normalised as the paper's appendix say
 
 Visual representations (``obs``), each in (-1, 1):
 
-- ``affordance``: the uad-lite affordance map of the current step's instruction with the robot's own pixels and
-  the points outside the workspace box cleared, scaled so that its maximum over the views is 1, then ``2 a - 1``
-  (the model was never trained on robot arms, which it often lights up, and its raw maps are low in absolute
-  terms);
+- ``affordance``: the uad-lite affordance map of the current step's instruction, computed per object (below),
+  with the robot's own pixels and the points outside the workspace box cleared, scaled so that its maximum over
+  the views is 1, then ``2 a - 1`` (the model was never trained on robot arms, which it often lights up, and its
+  raw maps are low in absolute terms);
 - ``rgb``: the camera image, ``rgb / 127.5 - 1``;
 - ``dinov2``: the bundle backbone's patch features; the model standardises them, reduces them to 3 channels
   with a learned 1x1 convolution, upsamples them to the image and squashes them with tanh;
-- ``oracle``: the ground-truth mask of the step's part, ``2 m - 1`` (an upper bound).
+- ``oracle``: the ground-truth mask of the step's part, ``2 m - 1`` (an upper bound);
+- ``geometry``: no visual channel at all (a control: what depth, xyz and proprioception alone achieve).
 
 Geometry, per pixel: depth in units of `DEPTH_SCALE_M`, set to 0 where the point lies outside the workspace
 box (or nothing was hit); world xyz clipped to the workspace box and mapped to (-1, 1). Pixels inside the box
 are the policy's candidate points for the translation (see `model`).
+
+Per-object maps: in the policy's 128 x 128 cameras an object spans a few pixels, one or two DINOv2 patches of the
+whole frame, while the affordance head was trained on objects whose longest side fills 30-90 % of the image; on
+the whole frame it lights up the wrong object (a pot plant for "body of the can"). So the map is computed on a
+crop around each object instead: the pixels that lie inside the workspace box (above the table) and are not the
+robot's, split into objects where their 3-D points jump (`object_boxes`), each cut as a square in which the
+object's longest side fills `CROP_FILL`, resized to `CROP_SIZE` pixels, and pasted back (the maximum where crops
+overlap). No object identity is used: the objects come from depth alone.
+
+`OBSERVATION_VERSIONS` numbers what each observation shows the policy; checkpoints record it, so a policy trained
+on an older version is refused rather than fed inputs it never saw.
 """
 
 from __future__ import annotations
@@ -23,6 +35,8 @@ import hashlib
 import json
 
 import numpy as np
+from PIL import Image
+from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
 from ... import errors
@@ -30,7 +44,13 @@ from ... import errors
 CAMERA_SIZE = (128, 128)  # (H, W) of the policy's cameras
 DEPTH_SCALE_M = 2.0
 MIN_MAP_PEAK = 1e-3  # the affordance maps' scale floor: an empty map stays empty
-VISUAL_CHANNELS = {"affordance": 1, "rgb": 3, "dinov2": 3, "oracle": 1}
+VISUAL_CHANNELS = {"affordance": 1, "rgb": 3, "dinov2": 3, "oracle": 1, "geometry": 0}
+# 1: raw maps; 2: robot and out-of-workspace pixels cleared, scaled per step; 3: computed per object crop.
+OBSERVATION_VERSIONS = {"affordance": 3, "rgb": 1, "dinov2": 1, "oracle": 1, "geometry": 1}
+CROP_FILL = 0.5  # an object's longest side fills half of its crop
+CROP_SIZE = 112  # pixels a crop is resized to (the model's preprocessing then doubles it: 16 x 16 patches)
+MIN_OBJECT_PIXELS = 6  # smaller blobs (specks of a mostly hidden object) get no crop
+JOIN_M = 0.02  # neighbouring pixels whose points are closer than this belong to the same object
 PROPRIO_DIM = 11  # position (3), rotation 6-D (6), finger opening (1), gripper command (1)
 FINGER_OPEN_M = 0.08
 
@@ -73,30 +93,94 @@ def bundle_fingerprint(bundle, obs: str = "affordance") -> str:
     return hashlib.sha256(json.dumps([files, m["preprocess"]], sort_keys=True).encode()).hexdigest()[:12]
 
 
+def object_boxes(objects: np.ndarray, points: np.ndarray) -> list[tuple[int, int, int]]:
+    """Square crops ``(top, left, side)`` around each object in one image, each with the object's longest side
+    filling `CROP_FILL` of it (boxes may reach past the image).
+
+    An object is a connected set of `objects` pixels (H x W bool) in which neighbouring pixels (8-connected) have
+    world `points` (H x W x 3, metres) within `JOIN_M` of each other, so a bottle in front of a plant is two
+    objects; sets under `MIN_OBJECT_PIXELS` pixels get no crop.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    objects = np.asarray(objects, bool)
+    h, w = objects.shape
+    index = np.arange(h * w).reshape(h, w)
+    src, dst = [], []
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
+        b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        join = objects[a] & objects[b] & (np.linalg.norm(points[a] - points[b], axis=-1) < JOIN_M)
+        src.append(index[a][join])
+        dst.append(index[b][join])
+    src, dst = np.concatenate(src), np.concatenate(dst)
+    graph = coo_matrix((np.ones(len(src), bool), (src, dst)), shape=(h * w, h * w))
+    labels = connected_components(graph, directed=False)[1].reshape(h, w) + 1
+    labels[~objects] = 0
+    boxes = []
+    for i in np.unique(labels[objects]):
+        rows, cols = np.nonzero(labels == i)
+        if len(rows) < MIN_OBJECT_PIXELS:
+            continue
+        y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+        side = int(np.ceil(max(y1 - y0, x1 - x0) / CROP_FILL))
+        boxes.append((int(y0 + y1 - side) // 2, int(x0 + x1 - side) // 2, side))
+    return boxes
+
+
 class BackboneViews:
-    """Affordance maps and DINOv2 features of camera images from one uad-lite model (one backbone pass each)."""
+    """Per-object affordance maps and whole-frame DINOv2 features of camera images from one uad-lite model."""
 
     def __init__(self, model):
         self.model = model
 
-    def __call__(self, rgb: np.ndarray, instruction: str) -> dict[str, np.ndarray]:
-        """`rgb` (V, H, W, 3) uint8 -> ``affordance`` (V, H, W) float32 in [0, 1], ``dinov2`` (V, C, r, c)."""
+    def affordance(self, rgb: np.ndarray, objects: np.ndarray, points: np.ndarray, instruction: str) -> np.ndarray:
+        """`rgb` (V, H, W, 3) uint8, `objects` (V, H, W) bool, `points` (V, H, W, 3) world metres -> (V, H, W)
+        float32 maps in [0, 1], computed per object crop (see `object_boxes`); 0 away from every crop."""
         from ...text import check_instruction
 
-        text = check_instruction(instruction)
-        emb = self.model.embed([text])
-        aff, feats = [], []
-        for image in rgb:
-            f = self.model.features(image)
-            aff.append(self.model.maps_from_embeddings(f, emb)[0])
-            feats.append(f.features[0])
-        return {"affordance": np.stack(aff).astype(np.float32), "dinov2": np.stack(feats).astype(np.float32)}
+        emb = self.model.embed([check_instruction(instruction)])
+        out = np.zeros(rgb.shape[:3], np.float32)
+        for v, (image, mask) in enumerate(zip(rgb, objects)):
+            boxes = object_boxes(mask, points[v])
+            if not boxes:
+                continue
+            pad = max(side for _, _, side in boxes)
+            padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge")
+            h, w = mask.shape
+            for top, left, side in boxes:
+                crop = padded[top + pad:top + pad + side, left + pad:left + pad + side]
+                crop = np.asarray(Image.fromarray(crop).resize((CROP_SIZE, CROP_SIZE), Image.BICUBIC))
+                m = self.model.maps_from_embeddings(self.model.features(crop), emb)[0]
+                m = np.asarray(Image.fromarray(m).resize((side, side), Image.BILINEAR))
+                y0, x0, y1, x1 = max(top, 0), max(left, 0), min(top + side, h), min(left + side, w)
+                region = out[v, y0:y1, x0:x1]
+                np.maximum(region, m[y0 - top:y1 - top, x0 - left:x1 - left], out=region)
+        return out
+
+    def dinov2(self, rgb: np.ndarray) -> np.ndarray:
+        """`rgb` (V, H, W, 3) uint8 -> (V, C, r, c) float32 patch features of each whole frame."""
+        return np.stack([self.model.features(image).features[0] for image in rgb]).astype(np.float32)
+
+
+def robot_margin(robot_mask: np.ndarray) -> np.ndarray:
+    """(..., H, W) robot pixels grown by one pixel in each image: the rim of the arm renders with depth that lands
+    in the workspace box but is not in the segmentation."""
+    robot_mask = np.asarray(robot_mask, bool)
+    structure = np.ones((1,) * (robot_mask.ndim - 2) + (3, 3), bool)
+    return ndimage.binary_dilation(robot_mask, structure=structure)
+
+
+def object_mask(valid: np.ndarray, robot_mask: np.ndarray) -> np.ndarray:
+    """The pixels the per-object maps are computed around: inside the workspace box, off the robot (and its rim)."""
+    return np.asarray(valid, bool) & ~robot_margin(robot_mask)
 
 
 def affordance_channel(affordance: np.ndarray, robot_mask: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """(V, H, W) maps in [0, 1] of one step -> (V, 1, H, W) in (-1, 1): robot pixels (`robot_mask`) and pixels
-    outside the workspace (not `valid`) cleared, scaled to a maximum of 1 over the views."""
-    a = np.where(np.asarray(robot_mask, bool) | ~np.asarray(valid, bool), 0.0, np.asarray(affordance, np.float32))
+    """(V, H, W) maps in [0, 1] of one step -> (V, 1, H, W) in (-1, 1): robot pixels (`robot_mask`, with its rim)
+    and pixels outside the workspace (not `valid`) cleared, scaled to a maximum of 1 over the views."""
+    a = np.where(~object_mask(valid, robot_mask), 0.0, np.asarray(affordance, np.float32))
     a = a / max(float(a.max()), MIN_MAP_PEAK)
     return (2.0 * a - 1.0).astype(np.float32)[:, None]
 
@@ -113,6 +197,8 @@ def visual_input(obs: str, rgb=None, part_mask=None, affordance=None, dinov2=Non
         return affordance_channel(affordance, robot_mask, valid)
     if obs == "dinov2":
         return np.asarray(dinov2, np.float32)
+    if obs == "geometry":
+        return np.zeros((rgb.shape[0], 0, *rgb.shape[1:3]), np.float32)
     raise errors.ConfigError(f"unknown observation {obs!r}")
 
 
@@ -134,13 +220,15 @@ class ObservationEncoder:
         extra = {}
         if self.obs == "oracle":
             extra["part_mask"] = np.stack([cams[c]["part_mask"] for c in self.cameras]).astype(bool)
-        elif self.obs in ("affordance", "dinov2"):
-            extra[self.obs] = self.backbone(rgb, observation["instruction"])[self.obs]
-        if self.obs == "affordance":
+        elif self.obs == "dinov2":
+            extra["dinov2"] = self.backbone.dinov2(rgb)
+        elif self.obs == "affordance":
             if "robot_mask" not in cams[self.cameras[0]]:
                 raise errors.ConfigError("the affordance observation needs the robot's pixels: make the environment "
                                          "with robot_masks=True")
-            extra.update(robot_mask=np.stack([cams[c]["robot_mask"] for c in self.cameras]).astype(bool), valid=valid)
+            robot = np.stack([cams[c]["robot_mask"] for c in self.cameras]).astype(bool)
+            aff = self.backbone.affordance(rgb, object_mask(valid, robot), xyz, observation["instruction"])
+            extra.update(affordance=aff, robot_mask=robot, valid=valid)
         return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": valid[None],
                 "proprio": proprio_features(observation["proprio"], self.low, self.high)[None],
                 "step": np.array([int(observation["step"])])}

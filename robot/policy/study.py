@@ -127,7 +127,8 @@ def bar_chart(means: dict, observations: list[str], trials: int, path: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"affordance": "#d62728", "rgb": "#7f7f7f", "dinov2": "#1f77b4", "oracle": "#2ca02c"}
+    colours = {"affordance": "#d62728", "rgb": "#7f7f7f", "dinov2": "#1f77b4", "oracle": "#2ca02c",
+               "geometry": "#bcbd22"}
     fig, ax = plt.subplots(figsize=(8, 3.6), dpi=120)
     width = 0.8 / len(observations)
     x = np.arange(len(STUDY_SETTINGS))

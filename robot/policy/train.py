@@ -18,7 +18,7 @@ import numpy as np
 
 from ... import errors
 from . import check_observation, default_checkpoint, default_demos_dir
-from .observations import CAMERA_SIZE, bundle_fingerprint
+from .observations import CAMERA_SIZE, OBSERVATION_VERSIONS, bundle_fingerprint
 
 
 @dataclass
@@ -62,6 +62,14 @@ def load_checkpoint(path: Path) -> dict:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:
         raise errors.ConfigError(f"unreadable policy checkpoint {path}: {e}") from None
+
+
+def check_observation_version(state: dict, path: Path) -> None:
+    """Refuse a checkpoint trained on another version of its observation (see `OBSERVATION_VERSIONS`)."""
+    obs, trained = state["obs"], state.get("obs_version", 1)
+    if trained != OBSERVATION_VERSIONS[obs]:
+        raise errors.ConfigError(f"{path} was trained on version {trained} of the {obs} observation; this uad-lite "
+                                 f"makes version {OBSERVATION_VERSIONS[obs]}: delete it and train again")
 
 
 def random_crop(visual, geom, valid, pad: int, generator):
@@ -126,6 +134,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     if state is not None and _result_settings(state["train_config"]) != _result_settings(asdict(config)):
         raise errors.ConfigError(f"{checkpoint} was trained with other settings ({state['train_config']}); "
                                  f"delete it or give another --checkpoint")
+    if state is not None:
+        check_observation_version(state, checkpoint)
     if state is not None and state["complete"]:
         return summary(state, checkpoint)
 
@@ -167,8 +177,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
 
     tensors = {k: torch.from_numpy(getattr(data, k)) for k in ("visual", "geom", "valid", "proprio", "step",
                                                                "target_pos", "target_rot", "target_grip")}
-    meta = {"task": task, "obs": obs, "cameras": data.cameras, "samples": len(data),
-            "episodes": sorted({int(e) for e in data.episode}), "demos_dir": str(demos_dir),
+    meta = {"task": task, "obs": obs, "obs_version": OBSERVATION_VERSIONS[obs], "cameras": data.cameras,
+            "samples": len(data), "episodes": sorted({int(e) for e in data.episode}), "demos_dir": str(demos_dir),
             "bundle": ({"name": uad_model.bundle.name, "path": str(uad_model.bundle.path),
                         "fingerprint": bundle_fingerprint(uad_model.bundle, obs)} if uad_model else None),
             "feature_s": round(data_s, 1)}

@@ -24,21 +24,22 @@ def batch(policy, b=3, seed=0):
     g = torch.Generator().manual_seed(seed)
     c = policy.config
     v, (h, w) = c.views, c.image_size
-    cv = {"rgb": 3, "oracle": 1, "affordance": 1}.get(c.obs)
-    visual = torch.rand(b, v, cv, h, w, generator=g) * 2 - 1 if cv else torch.randn(b, v, c.feature_dim, 3, 4)
+    cv = {"rgb": 3, "oracle": 1, "affordance": 1, "geometry": 0}.get(c.obs)
+    visual = torch.rand(b, v, cv, h, w, generator=g) * 2 - 1 if cv is not None else \
+        torch.randn(b, v, c.feature_dim, 3, 4)
     geom = torch.rand(b, v, 4, h, w, generator=g) * 2 - 1
     valid = torch.rand(b, v, h, w, generator=g) > 0.3
     proprio = torch.rand(b, 11, generator=g) * 2 - 1
     return visual, geom, valid, proprio, torch.tensor([0, 2, 9])[:b]
 
 
-@pytest.mark.parametrize("obs", ["rgb", "oracle", "dinov2"])
+@pytest.mark.parametrize("obs", ["rgb", "oracle", "dinov2", "geometry"])
 def test_output_shapes(obs):
     p = tiny_policy(obs)
     visual, *rest = batch(p)
     vis = p.visual(visual)
-    assert vis.shape == (3, 2, 1 if obs == "oracle" else 3, 32, 48)
-    assert vis.abs().max() <= 1
+    assert vis.shape == (3, 2, {"oracle": 1, "geometry": 0}.get(obs, 3), 32, 48)
+    assert vis.numel() == 0 or vis.abs().max() <= 1
     out = p(vis, *rest)
     assert out["pos"].shape == (3, 3) and out["rot_logits"].shape == (3, 3, 36) and out["grip_logit"].shape == (3,)
     assert out["weights"].shape == (3, 2 * 32 * 48 + 1) and out["votes"].shape == (3, 2 * 32 * 48 + 1, 3)

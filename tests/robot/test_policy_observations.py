@@ -3,8 +3,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from uad_lite import errors
-from uad_lite.robot.policy.observations import (DEPTH_SCALE_M, BackboneViews, ObservationEncoder,
-                                                 geometry_channels, proprio_features, visual_input)
+from uad_lite.robot.policy.observations import (CROP_FILL, CROP_SIZE, DEPTH_SCALE_M, MIN_OBJECT_PIXELS,
+                                                 BackboneViews, ObservationEncoder, geometry_channels,
+                                                 object_boxes, proprio_features, visual_input)
 
 LOW, HIGH = (0.0, -0.5, 0.0), (1.0, 0.5, 0.5)
 
@@ -51,27 +52,69 @@ def test_visual_inputs_are_in_minus_one_one():
     a = visual_input("affordance", affordance=aff, robot_mask=robot, valid=valid)
     assert a.shape == (2, 1, 4, 5)
     assert a[0, 0, 0, 0] == a[0, 0, 3, 3] == -1  # cleared
+    assert a[0, 0, 1, 1] == a[0, 0, 0, 1] == -1  # and so is the arm's one-pixel rim
     assert a[1, 0, 2, 2] == 1 and a.max() == 1  # scaled to the strongest remaining response over the views
-    np.testing.assert_allclose(a[0, 0, 1, 1], 2 * 0.1 / 0.2 - 1, atol=1e-6)
+    np.testing.assert_allclose(a[0, 0, 2, 2], 2 * 0.1 / 0.2 - 1, atol=1e-6)
     empty = visual_input("affordance", affordance=np.zeros((2, 4, 5)), robot_mask=robot, valid=valid)
     assert (empty == -1).all()  # an empty map is not blown up
     with pytest.raises(errors.ConfigError):
         visual_input("depth", rgb=rgb)
 
 
-def test_backbone_views_give_maps_and_features(tiny_bundle):
+def test_object_boxes_split_objects_where_their_points_jump():
+    objects = np.zeros((40, 60), bool)
+    points = np.zeros((40, 60, 3))
+    points[..., 0] = np.arange(60) * 0.005  # 5 mm per pixel, as on a surface facing the camera
+    points[..., 1] = np.arange(40)[:, None] * 0.005
+    objects[10:14, 20:30] = True  # a 4 x 10 object
+    objects[10:14, 30:36] = True  # touching it in the image, but 10 cm behind it: another object
+    points[10:14, 30:36, 2] = 0.1
+    objects[30:33, 50:52] = True  # 6 pixels: still an object
+    objects[2, 2] = objects[2, 3] = True  # a speck
+    boxes = sorted(object_boxes(objects, points))
+    assert MIN_OBJECT_PIXELS == 6 and len(boxes) == 3
+    assert boxes[0] == (2, 15, int(np.ceil(10 / CROP_FILL)))  # centred on the object, its width filling CROP_FILL
+    assert boxes[1] == (6, 27, 12)
+    assert boxes[2] == (28, 48, 6)
+    objects[10:14, 30:36], points[10:14, 30:36, 2] = True, 0.0  # the same pixels at the same depth: one object
+    assert sorted(object_boxes(objects, points))[0] == (-4, 12, 32)  # reaching past the top edge
+    assert object_boxes(np.zeros((8, 8), bool), np.zeros((8, 8, 3))) == []
+
+
+def test_per_object_maps_are_the_runtime_maps_of_each_crop(tiny_bundle):
+    import uad_lite
+    from PIL import Image
+
+    model = uad_lite.load(tiny_bundle.path)
+    rgb = np.random.default_rng(1).integers(0, 256, (2, 48, 64, 3), dtype=np.uint8)
+    objects = np.zeros((2, 48, 64), bool)
+    objects[0, 20:30, 28:36] = True  # a 10 x 8 blob: a 20-pixel crop at (15, 22)
+    points = np.zeros((2, 48, 64, 3))
+    out = BackboneViews(model).affordance(rgb, objects, points, "handle of the mug -- region to grasp")
+    assert out.shape == (2, 48, 64) and out.dtype == np.float32
+    assert (out[1] == 0).all()  # no object, no map
+    crop = np.asarray(Image.fromarray(rgb[0, 15:35, 22:42]).resize((CROP_SIZE, CROP_SIZE), Image.BICUBIC))
+    expected = model.affordance(crop).query("handle of the mug -- region to grasp").array
+    expected = np.asarray(Image.fromarray(expected).resize((20, 20), Image.BILINEAR))
+    np.testing.assert_allclose(out[0, 15:35, 22:42], expected, atol=1e-6)
+    assert (out[0, :15] == 0).all() and (out[0, :, 42:] == 0).all()
+    assert 0 <= out.min() and out.max() <= 1
+    feats = BackboneViews(model).dinov2(rgb)
+    np.testing.assert_allclose(feats[1], model.features(rgb[1]).features[0], atol=1e-6)  # whole frames
+    with pytest.raises(errors.InstructionError):
+        BackboneViews(model).affordance(rgb, objects, points, "   ")
+
+
+def test_crops_reaching_past_the_image_are_padded_and_clipped(tiny_bundle):
     import uad_lite
 
     model = uad_lite.load(tiny_bundle.path)
-    rgb = np.random.default_rng(1).integers(0, 256, (2, 32, 48, 3), dtype=np.uint8)
-    out = BackboneViews(model)(rgb, "grasp the marker")
-    assert out["affordance"].shape == (2, 32, 48)
-    assert 0 <= out["affordance"].min() and out["affordance"].max() <= 1
-    single = model.affordance(rgb[1]).query("grasp the marker").array
-    np.testing.assert_allclose(out["affordance"][1], single, atol=1e-6)  # the runtime's own map
-    assert out["dinov2"].shape[:2] == (2, model.features(rgb[0]).features.shape[1])
-    with pytest.raises(errors.InstructionError):
-        BackboneViews(model)(rgb, "   ")
+    rgb = np.random.default_rng(2).integers(0, 256, (1, 32, 32, 3), dtype=np.uint8)
+    objects = np.zeros((1, 32, 32), bool)
+    objects[0, 0:6, 26:32] = True  # in the corner: its 12-pixel crop reaches 3 pixels past two edges
+    points = np.zeros((1, 32, 32, 3))
+    out = BackboneViews(model).affordance(rgb, objects, points, "rim of the cup -- region to drink from")
+    assert out[0, :9, 23:].min() > 0 and (out[0, 9:] == 0).all() and (out[0, :, :23] == 0).all()
 
 
 def test_encoder_on_a_real_observation(insert_cam_env):
@@ -88,15 +131,18 @@ def test_encoder_on_a_real_observation(insert_cam_env):
         ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high)
 
 
-def test_affordance_encoder_clears_the_robot(insert_cam_env, tiny_bundle):
+def test_affordance_encoder_clears_the_robot(tiny_bundle):
     import uad_lite
+    from uad_lite.robot import make
 
-    obs, _ = insert_cam_env.reset(seed=3)
-    ws = insert_cam_env.task.workspace
+    env = make("insert", "train", camera_size=(96, 96), robot_masks=True)  # big enough for per-object crops
+    obs, _ = env.reset(seed=3)
+    ws = env.task.workspace
     model = uad_lite.load(tiny_bundle.path)
-    enc = ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high, model)
+    enc = ObservationEncoder("affordance", env.camera_names, ws.low, ws.high, model)
     x = enc(obs)
-    robot = np.stack([obs["cameras"][c]["robot_mask"] for c in insert_cam_env.camera_names]).astype(bool)
+    robot = np.stack([obs["cameras"][c]["robot_mask"] for c in env.camera_names]).astype(bool)
+    env.close()
     assert robot.any() and (x["visual"][0, :, 0][robot] == -1).all()
     assert (x["visual"][0, :, 0][~x["valid"][0]] == -1).all() and x["visual"].max() == 1
     for view in obs["cameras"].values():

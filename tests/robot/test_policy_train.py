@@ -66,6 +66,22 @@ def test_checkpoint_loads_and_acts(tiny_checkpoint):
     assert np.linalg.norm(action[3:6]) <= np.pi + 1e-5
 
 
+def test_geometry_control_has_no_visual_channel(tiny_demos, tmp_path):
+    from uad_lite.robot import make
+
+    data = load_demos(tiny_demos, "geometry", INSERT_LOW, INSERT_HIGH, progress=False)
+    assert data.visual.shape[1:] == (3, 0, 32, 32)
+    ckpt = tmp_path / "insert-geometry.pt"
+    train_policy("insert", "geometry", demos_dir=tiny_demos, checkpoint=ckpt, model_config=TINY, progress=False,
+                 config=TrainConfig(steps=3, checkpoint_every=3, warmup=1))
+    agent = PolicyAgent(ckpt)
+    env = make("insert", "pose", camera_size=agent.camera_size)
+    obs, _ = env.reset(seed=0)
+    action = agent.act(obs)
+    env.close()
+    assert agent.last_input["visual"].shape == (1, 3, 0, 32, 32) and np.all(np.isfinite(action))
+
+
 def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3)
     whole = tmp_path / "whole.pt"
@@ -144,3 +160,12 @@ def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bu
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(errors.ConfigError, match="trained on the maps of bundle"):
         PolicyAgent(ckpt, bundle=other)
+
+    stale = load_checkpoint(ckpt)
+    del stale["obs_version"]  # as an affordance policy trained before the per-object maps
+    torch.save(stale, tmp_path / "old-insert-affordance.pt")
+    with pytest.raises(errors.ConfigError, match="version 1 of the affordance observation"):
+        PolicyAgent(tmp_path / "old-insert-affordance.pt", bundle=tiny_bundle.path)
+    with pytest.raises(errors.ConfigError, match="version 1 of the affordance observation"):
+        train_policy("insert", "affordance", demos_dir=tiny_demos, checkpoint=tmp_path / "old-insert-affordance.pt",
+                     bundle=tiny_bundle.path, model_config=TINY, progress=False, config=config)
