@@ -99,8 +99,7 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
         it = tqdm(todo, desc=f"demos {task}/{setting}", unit="episode", initial=n - len(todo), total=n)
     for s in it:
         frames: dict[str, list] = {k: [] for k in ("rgb", "depth", "part_mask", "robot_mask", "proprio",
-                                                    "action",
-                                                    "instruction", "part")}
+                                                    "action", "instruction", "part")}
 
         def keep(obs, info, action):
             cams = obs["cameras"]
