@@ -3,7 +3,7 @@
 An action is a keyframe: a TCP pose (``panda_grasptarget``) and a binary gripper command. The controller clips
 the position into the workspace, interpolates from the current TCP pose in steps of at most 5 mm and 1 degree,
 solves inverse kinematics for every step with PlaCo on the same URDF, sends the joint targets to the position
-actuators at 20 Hz, lets the arm settle, and then opens or closes the gripper.
+actuators at 20 Hz, lets the arm settle, and then opens or closes the gripper at the Franka Hand's speed.
 """
 
 from __future__ import annotations
@@ -121,6 +121,8 @@ class KeyframeController:
         self._mj_step = mujoco.mj_step
         self.on_tick = None  # optional callable(data) after every control tick (e.g. to record frames)
         self.gripper_closed = False
+        self.gripper_target = panda.FINGER_OPEN  # where the gripper actuator's target is ramped to
+        self.finger_step = panda.FINGER_SPEED * model.opt.timestep
 
     # -- state -------------------------------------------------------------------------------------------
     def reset(self, q=panda.HOME_QPOS, gripper_closed: bool = False) -> None:
@@ -130,7 +132,7 @@ class KeyframeController:
         width = 0.0 if gripper_closed else panda.FINGER_OPEN
         self.data.qpos[self.finger_qpos] = width
         self.data.ctrl[self.arm_act] = q
-        self.data.ctrl[self.grip_act] = panda.GRIPPER_CLOSE_TARGET if gripper_closed else width
+        self.data.ctrl[self.grip_act] = self.gripper_target = panda.GRIPPER_CLOSE_TARGET if gripper_closed else width
         self.gripper_closed = gripper_closed
         self.ik.set_joints(q)
 
@@ -181,7 +183,12 @@ class KeyframeController:
 
     # -- execution -----------------------------------------------------------------------------------------
     def tick(self) -> None:
+        ctrl = self.data.ctrl
         for _ in range(self.substeps):
+            gap = self.gripper_target - ctrl[self.grip_act]
+            if gap:
+                ctrl[self.grip_act] = (self.gripper_target if abs(gap) <= self.finger_step
+                                       else ctrl[self.grip_act] + math.copysign(self.finger_step, gap))
             self._mj_step(self.model, self.data)
         if self.on_tick is not None:
             self.on_tick(self.data)
@@ -203,14 +210,19 @@ class KeyframeController:
             self.tick()
         return goal, len(path), ik_err, clipped
 
-    def actuate_gripper(self, close: bool, max_ticks: int = 20) -> None:
-        """Drive the fingers to closed or open and wait until they stop (grasped or at the limit)."""
+    def actuate_gripper(self, close: bool, max_ticks: int = 40) -> None:
+        """Move the fingers to closed or open at the hand's speed, and wait until the target is reached and the
+        fingers stop (grasped with the full force, or at the limit)."""
+        if bool(close) != self.gripper_closed:  # a new command: ramp from where the driven finger is (opening
+            # releases the grip at once, as on the real hand); a repeated one keeps the grip as it is
+            self.data.ctrl[self.grip_act] = self.data.qpos[self.finger_qpos[0]]
         self.gripper_closed = bool(close)
-        self.data.ctrl[self.grip_act] = panda.GRIPPER_CLOSE_TARGET if close else panda.FINGER_OPEN
+        self.gripper_target = panda.GRIPPER_CLOSE_TARGET if close else panda.FINGER_OPEN
         still = 0
         for _ in range(max_ticks):
             self.tick()
-            still = still + 1 if np.abs(self.data.qvel[self.finger_dof]).max() < 2e-3 else 0
+            ramped = self.data.ctrl[self.grip_act] == self.gripper_target
+            still = still + 1 if ramped and np.abs(self.data.qvel[self.finger_dof]).max() < 2e-3 else 0
             if still >= 2:
                 break
 

@@ -33,6 +33,10 @@ GRIPPER_FORCE = 40.0  # newtons, the actuator's force limit
 # Closing aims past the closed limit, so that on any held object (up to 8 cm) the actuator saturates: the grip
 # force is GRIPPER_FORCE whatever the object's width, as with the real gripper's force-controlled grasp.
 GRIPPER_CLOSE_TARGET = -0.02
+# The Franka Hand's fingers move at most 0.1 m/s apart (libfranka's grasp speed limit), 5 cm/s each; the
+# controller ramps the actuator's target at this speed. An instant target step slams the fingers shut at ~1 m/s
+# in one 50 ms tick, and a thin object a few millimetres off-centre is squeezed out under the pads.
+FINGER_SPEED = 0.05  # m/s per finger
 
 HAND_BODIES = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
 # Bounding box of the hand's collision hull in the TCP frame (m): what experts keep clear of obstacles.

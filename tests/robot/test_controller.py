@@ -70,3 +70,47 @@ def test_action_round_trip():
     T = pose([0.3, -0.2, 0.4], side_grasp([0.2, 1, 0]))
     back, close = action_to_pose(pose_to_action(T, True))
     assert close and np.allclose(back, T, atol=1e-6)
+
+
+def test_fingers_close_at_the_hands_speed():
+    from uad_lite.robot import make
+
+    env = make("insert", "train", camera_size=None)
+    env.reset(seed=0)
+    ctl, widths = env.controller, []
+    ctl.on_tick = lambda data: widths.append(ctl.gripper_width())
+    ctl.actuate_gripper(close=True)
+    speeds = -np.diff([2 * panda.FINGER_OPEN] + widths) / ctl.control_dt
+    assert speeds.max() <= 2 * panda.FINGER_SPEED * 1.05  # width closes at most 0.1 m/s
+    assert widths[-1] < 1e-3 and ctl.data.ctrl[ctl.grip_act] == panda.GRIPPER_CLOSE_TARGET
+    env.close()
+
+
+@pytest.mark.parametrize("offset_mm", [-6, -3, 3, 6])
+def test_off_centre_grasp_still_lifts_the_marker(offset_mm):
+    """A policy's grasp is a few millimetres off: the thin marker must not be squeezed out under the pads."""
+    from uad_lite.robot import make
+
+    env = make("insert", "train", camera_size=None)
+    env.reset(seed=0)
+    expert = env.task.expert(env)
+    for _ in range(3):  # pre-grasp and grasp shifted across the closing axis (world y), then the lift
+        a = next(expert).copy()
+        a[1] += offset_mm / 1000 if a[2] < 0.2 else 0.0
+        env.step(a)
+    assert env.pose(env.scene.objects["item"].name)[2, 3] > 0.2
+    env.close()
+
+
+def test_a_repeated_close_keeps_the_grip():
+    from uad_lite.robot import make
+
+    env = make("insert", "train", camera_size=None)
+    env.reset(seed=0)
+    ctl = env.controller
+    ctl.actuate_gripper(close=True)
+    forces = []
+    ctl.on_tick = lambda data: forces.append(float(data.actuator_force[ctl.grip_act]))
+    ctl.actuate_gripper(close=True)
+    assert min(abs(f) for f in forces) > 0.9 * panda.GRIPPER_FORCE  # never released
+    env.close()
