@@ -121,7 +121,6 @@ class KeyframeController:
         self._mj_step = mujoco.mj_step
         self.on_tick = None  # optional callable(data) after every control tick (e.g. to record frames)
         self.gripper_closed = False
-        self.gripper_target = panda.FINGER_OPEN  # where the gripper actuator's target is ramped to
         self.finger_step = panda.FINGER_SPEED * model.opt.timestep
 
     # -- state -------------------------------------------------------------------------------------------
@@ -132,9 +131,14 @@ class KeyframeController:
         width = 0.0 if gripper_closed else panda.FINGER_OPEN
         self.data.qpos[self.finger_qpos] = width
         self.data.ctrl[self.arm_act] = q
-        self.data.ctrl[self.grip_act] = self.gripper_target = panda.GRIPPER_CLOSE_TARGET if gripper_closed else width
         self.gripper_closed = gripper_closed
+        self.data.ctrl[self.grip_act] = self.gripper_target
         self.ik.set_joints(q)
+
+    @property
+    def gripper_target(self) -> float:
+        """Where the gripper actuator's target is ramped to: past the closed limit, or fully open."""
+        return panda.GRIPPER_CLOSE_TARGET if self.gripper_closed else panda.FINGER_OPEN
 
     def tcp_pose(self) -> np.ndarray:
         """The TCP's current world pose (4x4) in the simulator."""
@@ -183,11 +187,11 @@ class KeyframeController:
 
     # -- execution -----------------------------------------------------------------------------------------
     def tick(self) -> None:
-        ctrl = self.data.ctrl
+        ctrl, target = self.data.ctrl, self.gripper_target
         for _ in range(self.substeps):
-            gap = self.gripper_target - ctrl[self.grip_act]
+            gap = target - ctrl[self.grip_act]
             if gap:
-                ctrl[self.grip_act] = (self.gripper_target if abs(gap) <= self.finger_step
+                ctrl[self.grip_act] = (target if abs(gap) <= self.finger_step
                                        else ctrl[self.grip_act] + math.copysign(self.finger_step, gap))
             self._mj_step(self.model, self.data)
         if self.on_tick is not None:
@@ -217,7 +221,6 @@ class KeyframeController:
             # releases the grip at once, as on the real hand); a repeated one keeps the grip as it is
             self.data.ctrl[self.grip_act] = self.data.qpos[self.finger_qpos[0]]
         self.gripper_closed = bool(close)
-        self.gripper_target = panda.GRIPPER_CLOSE_TARGET if close else panda.FINGER_OPEN
         still = 0
         for _ in range(max_ticks):
             self.tick()
