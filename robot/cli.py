@@ -54,6 +54,8 @@ def _add_policy_parsers(rsub, common) -> None:
     t.add_argument("--obs", required=True, help=obs_help)
     t.add_argument("--steps", type=int, default=None, help="optimiser steps (default 1500)")
     t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    t.add_argument("--shift", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+                   help="augment with a random 3-D shift of each sample's scene up to these metres (default off)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
@@ -100,7 +102,10 @@ def _train(args) -> int:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     from .policy.train import TrainConfig, train_policy
 
-    config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}))
+    if args.shift is not None and not all(0.0 <= v <= 0.2 for v in args.shift):
+        raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
+    config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),
+                         **({"shift_m": tuple(args.shift)} if args.shift is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, progress=not args.json)
     if args.json:

@@ -31,6 +31,7 @@ class TrainConfig:
     weight_decay: float = 1e-4
     warmup: int = 100
     crop_pad: int = 8          # random crop: pad each view by this many pixels, crop back at a random offset
+    shift_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # random 3-D shift of the scene and keyframe (off)
     seed: int = 0
     checkpoint_every: int = 100
     demos: int = 10            # demonstrations recorded when the demos folder is empty
@@ -90,8 +91,30 @@ def random_crop(visual, geom, valid, pad: int, generator):
             crop(val)[:, 0].bool().unflatten(0, (b, v)))
 
 
+def random_shift(geom, proprio, target_pos, shift_m, low, high, generator):
+    """Move the whole scene by one random vector per sample, up to `shift_m` metres along each axis: the world
+    xyz channels, the TCP position and the target keyframe alike (as RVT augments its point clouds). Depth and
+    the images stay, so only positions relative to what is seen predict the keyframe, not where in the
+    workspace it lies (a grasp height learnt from one marker's top would otherwise be memorised absolutely)."""
+    import torch
+
+    bound = torch.tensor(shift_m, dtype=torch.float32)
+    if not bool((bound > 0).any()):
+        return geom, proprio, target_pos
+    delta = (2 * torch.rand(len(target_pos), 3, generator=generator) - 1) * bound
+    scale = 2.0 / (torch.as_tensor(high, dtype=torch.float32) - torch.as_tensor(low, dtype=torch.float32))
+    geom = geom.clone()
+    geom[:, :, 1:4] += (delta * scale)[:, None, :, None, None]
+    proprio = proprio.clone()
+    proprio[:, :3] += delta * scale
+    return geom, proprio, target_pos + delta
+
+
 def _result_settings(config: dict) -> dict:
-    """The settings that change the trained weights (not the thread count or checkpoint interval)."""
+    """The settings that change the trained weights (not the thread count or checkpoint interval); a checkpoint
+    from before `TrainConfig.shift_m` existed was trained without the shift."""
+    config = {"shift_m": (0.0, 0.0, 0.0), **config}
+    config["shift_m"] = tuple(float(v) for v in config["shift_m"])
     return {k: v for k, v in config.items() if k not in ("threads", "checkpoint_every")}
 
 
@@ -164,14 +187,14 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     optim = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(optim, lambda s: _lr_factor(s, config))
     rng = np.random.default_rng(config.seed)
-    gen = torch.Generator().manual_seed(config.seed)
+    augment_rng = torch.Generator().manual_seed(config.seed)  # random crops and shifts
     start, history, wall = 0, [], 0.0
     if state is not None:
         policy.load_state_dict(state["model"])
         optim.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
         rng.bit_generator.state = state["numpy_rng"]
-        gen.set_state(state["crop_rng"])
+        augment_rng.set_state(state["augment_rng" if "augment_rng" in state else "crop_rng"])  # the older name
         torch.set_rng_state(state["torch_rng"])
         start, history, wall = state["step"], state["history"], state["wall_s"]
 
@@ -186,8 +209,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     def snapshot(step: int, complete: bool) -> dict:
         return {**meta, "model_config": cfg.to_dict(), "train_config": asdict(config), "model": policy.state_dict(),
                 "optimizer": optim.state_dict(), "scheduler": sched.state_dict(), "numpy_rng": rng.bit_generator.state,
-                "crop_rng": gen.get_state(), "torch_rng": torch.get_rng_state(), "step": step, "complete": complete,
-                "history": history, "wall_s": wall}
+                "augment_rng": augment_rng.get_state(), "torch_rng": torch.get_rng_state(), "step": step,
+                "complete": complete, "history": history, "wall_s": wall}
 
     bar = None
     if progress:
@@ -200,9 +223,12 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     for step in range(start, config.steps):
         idx = torch.from_numpy(rng.integers(0, len(data), config.batch_size))
         b = {k: v[idx] for k, v in tensors.items()}
-        visual, geom, valid = random_crop(policy.visual(b["visual"]), b["geom"], b["valid"], config.crop_pad, gen)
-        out = policy(visual, geom, valid, b["proprio"], b["step"])
-        losses = policy_loss(out, b["target_pos"], b["target_rot"], b["target_grip"])
+        visual, geom, valid = random_crop(policy.visual(b["visual"]), b["geom"], b["valid"], config.crop_pad,
+                                          augment_rng)
+        geom, proprio, target = random_shift(geom, b["proprio"], b["target_pos"], config.shift_m, low, high,
+                                               augment_rng)
+        out = policy(visual, geom, valid, proprio, b["step"])
+        losses = policy_loss(out, target, b["target_rot"], b["target_grip"])
         optim.zero_grad(set_to_none=True)
         losses["loss"].backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)

@@ -8,6 +8,7 @@ torch = pytest.importorskip("torch")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from uad_lite.robot.policy.data import rotation_target  # noqa: E402
+from uad_lite.robot.policy.train import random_shift  # noqa: E402
 from uad_lite.robot.policy.model import (KeyframePolicy, PolicyConfig, decode_action, decode_angles,  # noqa: E402
                                          policy_loss, rotation_soft_labels)
 
@@ -57,6 +58,24 @@ def test_position_is_a_weighted_vote_of_valid_points_and_the_tcp():
     torch.testing.assert_close(out["votes"][:, :-1], xyz)
     torch.testing.assert_close(out["votes"][:, -1], p.denormalise(proprio[:, :3], 1))
     torch.testing.assert_close(out["pos"], (out["weights"][..., None] * out["votes"]).sum(1))
+
+
+def test_random_shift_moves_every_vote_with_the_target():
+    p = tiny_policy()
+    visual, geom, valid, proprio, step = batch(p)
+    target = torch.rand(3, 3)
+    g = torch.Generator().manual_seed(1)
+    geom2, proprio2, target2 = random_shift(geom, proprio, target, (0.05, 0.05, 0.02), LOW, HIGH, g)
+    delta = target2 - target
+    assert torch.all(delta.abs() <= torch.tensor([0.05, 0.05, 0.02])) and torch.all(delta.abs().amax(0) > 0)
+    assert torch.equal(geom2[:, :, 0], geom[:, :, 0])
+    assert torch.equal(proprio2[:, 3:], proprio[:, 3:])  # depth and rotation stay
+    # Untrained, every vote is its point (or the TCP): all of them, and so the prediction, move by the target's shift.
+    before = p(p.visual(visual), geom, valid, proprio, step)
+    after = p(p.visual(visual), geom2, valid, proprio2, step)
+    torch.testing.assert_close(after["votes"] - before["votes"], delta[:, None].expand_as(before["votes"]))
+    same = random_shift(geom, proprio, target, (0.0, 0.0, 0.0), LOW, HIGH, g)
+    assert same[0] is geom and same[2] is target
 
 
 def test_soft_labels_and_decoding_round_trip():

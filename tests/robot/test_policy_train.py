@@ -83,7 +83,7 @@ def test_geometry_control_has_no_visual_channel(tiny_demos, tmp_path):
 
 
 def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
-    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3)
+    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3, shift_m=(0.05, 0.05, 0.02))
     whole = tmp_path / "whole.pt"
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=whole, model_config=TINY, progress=False,
                  config=TrainConfig(**config))
@@ -110,6 +110,18 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     with pytest.raises(errors.ConfigError, match="other settings"):
         train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, model_config=TINY,
                      progress=False, config=TrainConfig(**{**config, "steps": 50}))
+
+
+def test_checkpoint_from_before_the_shift_option_counts_as_unshifted(tiny_checkpoint, tmp_path):
+    state = load_checkpoint(tiny_checkpoint)
+    del state["train_config"]["shift_m"]
+    old = tmp_path / "old.pt"
+    torch.save(state, old)
+    assert train_policy("insert", "oracle", checkpoint=old, config=TrainConfig(**state["train_config"]),
+                        progress=False)["complete"]
+    with pytest.raises(errors.ConfigError, match="other settings"):
+        train_policy("insert", "oracle", checkpoint=old, progress=False,
+                     config=TrainConfig(**{**state["train_config"], "shift_m": (0.05, 0.05, 0.02)}))
 
 
 def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, monkeypatch):
