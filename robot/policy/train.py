@@ -99,7 +99,7 @@ def random_shift(geom, proprio, target_pos, shift_m, low, high, generator):
     import torch
 
     bound = torch.tensor(shift_m, dtype=torch.float32)
-    if not bool((bound > 0).any()):
+    if not bool((bound > 0).any()):  # off: no draw, the random stream stays as without the option
         return geom, proprio, target_pos
     delta = (2 * torch.rand(len(target_pos), 3, generator=generator) - 1) * bound
     scale = 2.0 / (torch.as_tensor(high, dtype=torch.float32) - torch.as_tensor(low, dtype=torch.float32))
