@@ -53,12 +53,15 @@ def _add_policy_parsers(rsub, common) -> None:
     t.add_argument("--task", required=True, help="pour, open or insert")
     t.add_argument("--obs", required=True, help=obs_help)
     t.add_argument("--steps", type=int, default=None, help="optimiser steps (default 1500)")
-    t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    t.add_argument("--seed", type=int, default=0, help="training seed (default 0; N > 0 adds -seed<N> to the "
+                                                       "default checkpoint name)")
     t.add_argument("--shift", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="augment with a random 3-D shift of each sample's scene up to these metres (default off)")
+    t.add_argument("--scale", type=float, default=None, metavar="SHARE",
+                   help="augment by scaling each sample's scene about the table by up to this share (default off)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there if it is empty)")
-    t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
+    t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
     t.add_argument("--bundle", type=Path, help="uad-lite bundle for affordance/dinov2 (default: the default bundle)")
     t.add_argument("--json", action="store_true", help="print the training summary as JSON")
     t.set_defaults(func=_train)
@@ -67,7 +70,8 @@ def _add_policy_parsers(rsub, common) -> None:
     common(e)
     e.add_argument("--obs", required=True, help=obs_help)
     e.add_argument("--trials", type=int, default=15, help="episodes (default 15)")
-    e.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
+    e.add_argument("--train-seed", type=int, default=0, help="evaluate the default checkpoint of this training seed")
+    e.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
     e.add_argument("--bundle", type=Path, help="the bundle the policy was trained with (default: the default bundle)")
     e.add_argument("--record", type=Path, help="JSON file of finished trials: a rerun continues from it")
     e.add_argument("--sheets", type=Path, help="folder for a PNG per trial of what the policy saw at each keyframe")
@@ -78,6 +82,8 @@ def _add_policy_parsers(rsub, common) -> None:
     s.add_argument("--tasks", nargs="+", default=None, help="default: pour open insert")
     s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle geometry")
     s.add_argument("--trials", type=int, default=15, help="episodes per (task, setting, observation) (default 15)")
+    s.add_argument("--train-seeds", type=int, nargs="+", default=[0], metavar="N",
+                   help="train and evaluate every policy once per training seed; cells pool the runs (default 0)")
     s.add_argument("--out", type=Path, help="results folder (default $UAD_LITE_HOME/robot/study)")
     s.add_argument("--chart", type=Path, help="also write the bar chart here (PNG)")
     s.add_argument("--table", type=Path, help="also write the Markdown table here")
@@ -104,8 +110,11 @@ def _train(args) -> int:
 
     if args.shift is not None and not all(0.0 <= v <= 0.2 for v in args.shift):
         raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
+    if args.scale is not None and not 0.0 <= args.scale <= 0.5:
+        raise ConfigError(f"--scale must be a share in [0, 0.5], got {args.scale}")
     config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),
-                         **({"shift_m": tuple(args.shift)} if args.shift is not None else {}))
+                         **({"shift_m": tuple(args.shift)} if args.shift is not None else {}),
+                         **({"scale": args.scale} if args.scale is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, progress=not args.json)
     if args.json:
@@ -125,7 +134,7 @@ def _eval(args) -> int:
 
     result = evaluate_policy(args.task, args.setting, args.obs, trials=args.trials, seed=args.seed,
                              checkpoint=args.checkpoint, bundle=args.bundle, record=args.record,
-                             progress=not args.json, sheets=args.sheets)
+                             progress=not args.json, sheets=args.sheets, train_seed=args.train_seed)
     if args.json:
         print(json.dumps(result))
     else:
@@ -144,6 +153,8 @@ def _study(args) -> int:
     _check_obs(args.obs or [])
     if args.trials < 1:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}")
+    if any(n < 0 for n in args.train_seeds) or len(set(args.train_seeds)) != len(args.train_seeds):
+        raise ConfigError(f"--train-seeds must be distinct seeds >= 0, got {args.train_seeds}")
     if args.chart is not None and args.chart.suffix.lower() != ".png":
         raise ConfigError(f"the chart is written as a PNG: give a .png path, got {args.chart}")
     from .policy import OBSERVATIONS
@@ -154,7 +165,7 @@ def _study(args) -> int:
         report = write_report(out, args.trials, chart=args.chart, table=args.table, tasks=tasks)
     else:
         report = run_study(tasks, args.obs or list(OBSERVATIONS), trials=args.trials, out_dir=out,
-                           bundle=args.bundle, chart=args.chart, table=args.table)
+                           bundle=args.bundle, chart=args.chart, table=args.table, train_seeds=args.train_seeds)
     print(report["table"], end="")
     print(f"results in {report['out']}")
     return 0

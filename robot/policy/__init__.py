@@ -34,8 +34,13 @@ def default_demos_dir(task: str) -> Path:
     return robot_home() / "demos" / task
 
 
-def default_checkpoint(task: str, obs: str) -> Path:
-    return robot_home() / "policies" / f"{task}-{obs}.pt"
+def seed_suffix(train_seed: int) -> str:
+    """File-name suffix of a training seed: none for seed 0 (the study's first run), ``-seed<N>`` otherwise."""
+    return f"-seed{train_seed}" if train_seed else ""
+
+
+def default_checkpoint(task: str, obs: str, train_seed: int = 0) -> Path:
+    return robot_home() / "policies" / f"{task}-{obs}{seed_suffix(train_seed)}.pt"
 
 
 def check_observation(obs: str) -> str:

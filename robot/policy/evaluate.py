@@ -122,9 +122,11 @@ def _write_json(path: Path, obj) -> None:
 
 def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: int = 0,
                     checkpoint: Path | None = None, bundle=None, record: Path | None = None,
-                    progress: bool = False, threads: int = 2, sheets: Path | None = None) -> dict:
+                    progress: bool = False, threads: int = 2, sheets: Path | None = None,
+                    train_seed: int = 0) -> dict:
     """Success rate of the trained `obs` policy of `task` in `setting` over `trials` seeded episodes.
 
+    `checkpoint` defaults to the one `train_policy` writes for training seed `train_seed`.
     `sheets`: a folder for a PNG per trial run (``<task>-<setting>-<obs>-<seed>.png``) of what the policy saw.
 
     Returns ``{"task", "setting", "obs", "trials", "success_rate", "outcomes": [...], "checkpoint", ...}``.
@@ -138,7 +140,7 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
     check_observation(obs)
     if trials < 1:
         raise errors.ConfigError(f"trials must be at least 1, got {trials}")
-    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs)
+    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs, train_seed)
     agent = PolicyAgent(checkpoint, bundle=bundle, threads=threads)
     if (agent.task, agent.obs) != (task, obs):
         raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.obs} policy, not {task}-{obs}")

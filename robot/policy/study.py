@@ -1,10 +1,11 @@
 """The generalisation study: every (task, observation) policy trained, then evaluated in every setting.
 
-`run_study` trains what is not trained yet (resuming unfinished runs), evaluates every (task, setting,
-observation) with one record file per combination (``<out>/trials/<task>-<setting>-<obs>.json``; finished
-trials are kept, so a killed study loses none), and `write_report` turns the records into ``results.json``, a
-Markdown table (``table.md``) and a bar chart (``chart.png``: average success per setting, one bar per
-observation).
+`run_study` trains what is not trained yet (resuming unfinished runs), once per training seed, evaluates every
+(task, setting, observation, training seed) with one record file per combination
+(``<out>/trials/<task>-<setting>-<obs>[-seed<N>].json``; finished trials are kept, so a killed study loses
+none), and `write_report` turns the records into ``results.json``, a Markdown table (``table.md``) and a bar
+chart (``chart.png``: average success per setting, one bar per observation). A cell pools the trials of every
+training run it has records of: one run moves a cell by far more than 15 trials' noise.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import TASKS
-from . import OBSERVATIONS, STUDY_SETTINGS, robot_home
+from . import OBSERVATIONS, STUDY_SETTINGS, robot_home, seed_suffix
 from .evaluate import _write_json, evaluate_policy
 from .train import TrainConfig, load_checkpoint, summary, train_policy
 
@@ -27,54 +28,63 @@ def default_study_dir() -> Path:
     return robot_home() / "study"
 
 
-def trial_record(out_dir: Path, task: str, setting: str, obs: str) -> Path:
-    return Path(out_dir) / "trials" / f"{task}-{setting}-{obs}.json"
+def trial_record(out_dir: Path, task: str, setting: str, obs: str, train_seed: int = 0) -> Path:
+    return Path(out_dir) / "trials" / f"{task}-{setting}-{obs}{seed_suffix(train_seed)}.json"
 
 
 def run_study(tasks=TASKS, observations=OBSERVATIONS, settings=STUDY_SETTINGS, trials: int = 15, seed: int = 0,
               out_dir: Path | None = None, bundle=None, train_config: TrainConfig | None = None,
-              chart: Path | None = None, table: Path | None = None, progress: bool = True) -> dict:
-    """Train and evaluate everything missing, then write the report; returns the report's summary."""
+              chart: Path | None = None, table: Path | None = None, progress: bool = True,
+              train_seeds=(0,)) -> dict:
+    """Train and evaluate everything missing (every policy once per training seed in `train_seeds`; each run
+    is evaluated on the same episode seeds), then write the report; returns the report's summary."""
+    from dataclasses import replace
+
     from ..tasks import get_task
 
     out_dir = Path(out_dir) if out_dir is not None else default_study_dir()
-    for task in tasks:
-        for obs in observations:
-            train_policy(task, obs, bundle=bundle, config=train_config, progress=progress)
-            for setting in settings:
-                if setting in get_task(task).settings:
-                    evaluate_policy(task, setting, obs, trials=trials, seed=seed, bundle=bundle, progress=progress,
-                                    record=trial_record(out_dir, task, setting, obs))
+    for train_seed in train_seeds:
+        config = replace(train_config or TrainConfig(), seed=train_seed)
+        for task in tasks:
+            for obs in observations:
+                train_policy(task, obs, bundle=bundle, config=config, progress=progress)
+                for setting in settings:
+                    if setting in get_task(task).settings:
+                        evaluate_policy(task, setting, obs, trials=trials, seed=seed, bundle=bundle,
+                                        progress=progress, train_seed=train_seed,
+                                        record=trial_record(out_dir, task, setting, obs, train_seed))
     return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
 
 
-def _records(out_dir: Path) -> dict[tuple[str, str, str], dict]:
-    found = {}
+def _records(out_dir: Path) -> dict[tuple[str, str, str], list[dict]]:
+    """The trial records by (task, setting, observation): one per training run."""
+    found: dict[tuple[str, str, str], list[dict]] = {}
     for path in sorted((Path(out_dir) / "trials").glob("*.json")):
         r = json.loads(path.read_text())
-        found[(r["task"], r["setting"], r["obs"])] = r
+        found.setdefault((r["task"], r["setting"], r["obs"]), []).append(r)
     return found
 
 
-def _cell(r: dict | None, trials: int) -> str:
-    if r is None:
+def _cell(runs: list[dict] | None, trials: int) -> str:
+    if not runs:
         return "–"
-    done = r["outcomes"][:trials]
+    done = [o for r in runs for o in r["outcomes"][:trials]]
     k = sum(o["success"] for o in done)
-    partial = "" if len(done) >= trials else f", {len(done)} of {trials} run"
+    partial = "" if len(done) >= trials * len(runs) else f", {len(done)} of {trials * len(runs)} run"
     return f"{k / len(done):.0%} ({k}/{len(done)}{partial})"
 
 
 def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, table: Path | None = None,
                  tasks=TASKS) -> dict:
     """Summarise the study's records of `tasks`: ``results.json``, ``table.md``, ``chart.png`` in `out_dir` (and
-    copies of the table and chart at `table` / `chart`); the means are over `tasks`."""
+    copies of the table and chart at `table` / `chart`); a cell pools its training runs' first `trials` trials
+    each, and the means are over `tasks`."""
     from ..tasks import get_task
 
     out_dir = Path(out_dir)
     records = _records(out_dir)
-    rate = {key: float(np.mean([o["success"] for o in r["outcomes"][:trials]])) for key, r in records.items()
-            if len(r["outcomes"]) >= trials}
+    rate = {key: float(np.mean([o["success"] for r in runs for o in r["outcomes"][:trials]]))
+            for key, runs in records.items() if all(len(r["outcomes"]) >= trials for r in runs)}
     observations = [o for o in OBSERVATIONS if any(k[2] == o for k in records)] or list(OBSERVATIONS)
     lines = ["| task | setting | " + " | ".join(observations) + " |", "|---|---|" + "---|" * len(observations)]
     for task in tasks:
@@ -99,14 +109,15 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
                  + " | ".join("–" if novel[o] is None else f"**{novel[o]:.0%}**" for o in observations) + " |")
 
     trainings = {}
-    for task in tasks:
-        for o in observations:
-            path = robot_home() / "policies" / f"{task}-{o}.pt"
-            if path.is_file():
+    for runs in records.values():
+        for r in runs:
+            path = Path(r["checkpoint"])
+            if path.stem not in trainings and path.is_file():
                 s = summary(load_checkpoint(path), path)
-                trainings[f"{task}-{o}"] = {k: s[k] for k in ("complete", "step", "steps", "samples", "train_wall_s",
-                                                              "feature_s", "bundle")}
+                trainings[path.stem] = {k: s[k] for k in ("complete", "step", "steps", "samples", "train_wall_s",
+                                                          "feature_s", "bundle")}
     result = {"trials": trials, "success": {f"{t}/{s}/{o}": v for (t, s, o), v in rate.items()},
+              "training_runs": {f"{t}/{s}/{o}": len(runs) for (t, s, o), runs in records.items()},
               "mean_per_setting": means, "mean_novel": novel, "trainings": trainings}
     out_dir.mkdir(parents=True, exist_ok=True)
     _write_json(out_dir / "results.json", result)
@@ -115,12 +126,15 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
+    runs = sorted(set(result["training_runs"].values())) or [1]
+    per_cell = (f"{trials} trials each" if runs == [1] else f"{trials} trials x {runs[0]} training runs"
+                if len(runs) == 1 else f"{trials} trials x {runs[0]}-{runs[-1]} training runs")
     for path in [out_dir / "chart.png"] + ([Path(chart)] if chart else []):
-        bar_chart(means, observations, trials, path)
+        bar_chart(means, observations, per_cell, path)
     return {**result, "table": text, "out": str(out_dir)}
 
 
-def bar_chart(means: dict, observations: list[str], trials: int, path: Path) -> None:
+def bar_chart(means: dict, observations: list[str], per_cell: str, path: Path) -> None:
     """Average success per setting (over the tasks that have it), one bar per observation."""
     import matplotlib
 
@@ -143,7 +157,7 @@ def bar_chart(means: dict, observations: list[str], trials: int, path: Path) -> 
     ax.set_xticks(x, [f"novel {s}" if s != "pose" else "novel pose" for s in STUDY_SETTINGS])
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 110)
-    ax.set_title(f"Keyframe policies from 10 demos: mean success over tasks ({trials} trials each)", fontsize=10)
+    ax.set_title(f"Keyframe policies from 10 demos: mean success over tasks ({per_cell})", fontsize=10)
     ax.legend(ncol=len(observations), fontsize=8, loc="upper right", frameon=False)
     ax.spines[["top", "right"]].set_visible(False)
     fig.tight_layout()

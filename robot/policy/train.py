@@ -32,6 +32,7 @@ class TrainConfig:
     warmup: int = 100
     crop_pad: int = 8          # random crop: pad each view by this many pixels, crop back at a random offset
     shift_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # random 3-D shift of the scene and keyframe (off)
+    scale: float = 0.0         # random scaling of the scene and keyframe by up to this share, about the table (off)
     seed: int = 0
     checkpoint_every: int = 100
     demos: int = 10            # demonstrations recorded when the demos folder is empty
@@ -110,10 +111,39 @@ def random_shift(geom, proprio, target_pos, shift_m, low, high, generator):
     return geom, proprio, target_pos + delta
 
 
+def random_scale(geom, valid, proprio, target_pos, scale, low, high, generator):
+    """Scale the whole scene by one random factor per sample, log-uniform in [1 / (1 + scale), 1 + scale], about
+    the point of the table (z = 0) under the target keyframe: the valid pixels' world xyz, the TCP position and
+    the target alike, so that a bigger object is grasped proportionally higher (a grasp height learnt from one
+    marker's thickness would otherwise be memorised absolutely). Depth and the images stay, as in
+    `random_shift`; scaled points are clipped to the workspace box as observed points are."""
+    import torch
+
+    if scale <= 0:  # off: no draw, the random stream stays as without the option
+        return geom, proprio, target_pos
+    b = len(target_pos)
+    factor = torch.exp((2 * torch.rand(b, generator=generator) - 1) * math.log1p(scale))
+    low, high = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
+    centre = torch.cat([target_pos[:, :2], torch.zeros(b, 1)], dim=1)
+    span = high - low
+
+    def scaled(normalised, centre, factor):  # workspace-normalised xyz (last axis) -> scaled, normalised, clipped
+        metres = low + (normalised + 1) / 2 * span
+        return (2 * (centre + factor * (metres - centre) - low) / span - 1).clamp(-1, 1)
+
+    geom = geom.clone()
+    xyz = geom[:, :, 1:4].permute(0, 1, 3, 4, 2)  # (b, v, h, w, 3)
+    xyz = torch.where(valid[..., None], scaled(xyz, centre.view(b, 1, 1, 1, 3), factor.view(b, 1, 1, 1, 1)), xyz)
+    geom[:, :, 1:4] = xyz.permute(0, 1, 4, 2, 3)
+    proprio = proprio.clone()
+    proprio[:, :3] = scaled(proprio[:, :3], centre, factor[:, None])
+    return geom, proprio, centre + factor[:, None] * (target_pos - centre)
+
+
 def _result_settings(config: dict) -> dict:
     """The settings that change the trained weights (not the thread count or checkpoint interval); a checkpoint
-    from before `TrainConfig.shift_m` existed was trained without the shift."""
-    config = {"shift_m": (0.0, 0.0, 0.0), **config}
+    from before `TrainConfig.shift_m` or `scale` existed was trained without them."""
+    config = {"shift_m": (0.0, 0.0, 0.0), "scale": 0.0, **config}
     config["shift_m"] = tuple(float(v) for v in config["shift_m"])
     return {k: v for k, v in config.items() if k not in ("threads", "checkpoint_every")}
 
@@ -130,7 +160,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     """Train (or finish training) the `obs` policy of `task`; returns a summary with the wall time.
 
     `demos_dir` defaults to ``$UAD_LITE_HOME/robot/demos/<task>`` (10 demonstrations are recorded there at
-    128 x 128 if it has none); `bundle` is the uad-lite bundle for the affordance and dinov2 observations
+    128 x 128 if it has none), `checkpoint` to ``policies/<task>-<obs>.pt`` (``-seed<N>`` added for training
+    seed N > 0); `bundle` is the uad-lite bundle for the affordance and dinov2 observations
     (default: the default bundle); `model_config` overrides `PolicyConfig` fields (e.g. a tiny model in tests).
     """
     import torch
@@ -150,7 +181,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     task_def = get_task(task)
     low, high = task_def.workspace.low, task_def.workspace.high
     demos_dir = Path(demos_dir) if demos_dir is not None else default_demos_dir(task)
-    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs)
+    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs, config.seed)
     torch.set_num_threads(config.threads)
 
     state = load_checkpoint(checkpoint) if checkpoint.exists() else None
@@ -187,7 +218,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     optim = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(optim, lambda s: _lr_factor(s, config))
     rng = np.random.default_rng(config.seed)
-    augment_rng = torch.Generator().manual_seed(config.seed)  # random crops and shifts
+    augment_rng = torch.Generator().manual_seed(config.seed)  # random crops, shifts and scales
     start, history, wall = 0, [], 0.0
     if state is not None:
         policy.load_state_dict(state["model"])
@@ -227,6 +258,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
                                           augment_rng)
         geom, proprio, target = random_shift(geom, b["proprio"], b["target_pos"], config.shift_m, low, high,
                                                augment_rng)
+        geom, proprio, target = random_scale(geom, valid, proprio, target, config.scale, low, high, augment_rng)
         out = policy(visual, geom, valid, proprio, b["step"])
         losses = policy_loss(out, target, b["target_rot"], b["target_grip"])
         optim.zero_grad(set_to_none=True)

@@ -14,6 +14,7 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "train", "--task", "pour", "--obs", "depth"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--steps", "0"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--shift", "0.05", "0.05", "-0.01"],
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--scale", "0.8"],
     ["robot", "eval", "--task", "stack", "--obs", "rgb"],
     ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],
     ["robot", "eval", "--task", "pour", "--setting", "novel", "--obs", "rgb"],
@@ -22,6 +23,7 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "eval", "--task", "pour", "--setting", "pose", "--obs", "rgb", "--checkpoint", "missing.pt"],
     ["robot", "study", "--tasks", "stack"],
     ["robot", "study", "--obs", "rgb", "voltron"],
+    ["robot", "study", "--train-seeds", "0", "0"],
     ["robot", "study", "--chart", "chart.svg", "--report-only"],
 ])
 def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ torch = pytest.importorskip("torch")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from uad_lite.robot.policy.data import rotation_target  # noqa: E402
-from uad_lite.robot.policy.train import random_shift  # noqa: E402
+from uad_lite.robot.policy.train import random_scale, random_shift  # noqa: E402
 from uad_lite.robot.policy.model import (KeyframePolicy, PolicyConfig, decode_action, decode_angles,  # noqa: E402
                                          policy_loss, rotation_soft_labels)
 
@@ -76,6 +76,31 @@ def test_random_shift_moves_every_vote_with_the_target():
     torch.testing.assert_close(after["votes"] - before["votes"], delta[:, None].expand_as(before["votes"]))
     same = random_shift(geom, proprio, target, (0.0, 0.0, 0.0), LOW, HIGH, g)
     assert same[0] is geom and same[2] is target
+
+
+def test_random_scale_scales_every_valid_point_with_the_target_about_the_table():
+    p = tiny_policy()
+    visual, geom, valid, proprio, step = batch(p)
+    geom = geom * 0.5  # well inside the box, so that nothing is clipped
+    proprio[:, :3] *= 0.5
+    target = p.denormalise(torch.rand(3, 3) - 0.5, 1)
+    geom2, proprio2, target2 = random_scale(geom, valid, proprio, target, 0.4, LOW, HIGH,
+                                            torch.Generator().manual_seed(1))
+    points = lambda g: p.denormalise(g[:, :, 1:4], 2).permute(0, 1, 3, 4, 2)  # noqa: E731
+    centre = torch.cat([target[:, :2], torch.zeros(3, 1)], 1)
+    factor = (target2 - centre).norm(dim=1) / (target - centre).norm(dim=1)
+    assert torch.all((factor >= 1 / 1.4 - 1e-6) & (factor <= 1.4 + 1e-6)) and factor.std() > 0
+    torch.testing.assert_close(target2[:, :2], target[:, :2])  # the centre is the table point under the target
+    expect = centre.view(3, 1, 1, 1, 3) + factor.view(3, 1, 1, 1, 1) * (points(geom) - centre.view(3, 1, 1, 1, 3))
+    torch.testing.assert_close(points(geom2)[valid], expect[valid], rtol=0, atol=1e-5)
+    assert torch.equal(points(geom2)[~valid], points(geom)[~valid])  # points outside the workspace stay
+    torch.testing.assert_close(p.denormalise(proprio2[:, :3], 1),
+                               centre + factor[:, None] * (p.denormalise(proprio[:, :3], 1) - centre), rtol=0, atol=1e-5)
+    assert torch.equal(geom2[:, :, 0], geom[:, :, 0]) and torch.equal(proprio2[:, 3:], proprio[:, 3:])
+    g = torch.Generator().manual_seed(1)
+    state = g.get_state()
+    same = random_scale(geom, valid, proprio, target, 0.0, LOW, HIGH, g)
+    assert same[0] is geom and same[2] is target and torch.equal(g.get_state(), state)
 
 
 def test_soft_labels_and_decoding_round_trip():

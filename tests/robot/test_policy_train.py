@@ -4,6 +4,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,7 +84,7 @@ def test_geometry_control_has_no_visual_channel(tiny_demos, tmp_path):
 
 
 def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
-    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3, shift_m=(0.05, 0.05, 0.02))
+    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3, shift_m=(0.05, 0.05, 0.02), scale=0.3)
     whole = tmp_path / "whole.pt"
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=whole, model_config=TINY, progress=False,
                  config=TrainConfig(**config))
@@ -112,9 +113,9 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
                      progress=False, config=TrainConfig(**{**config, "steps": 50}))
 
 
-def test_checkpoint_from_before_the_shift_option_counts_as_unshifted(tiny_checkpoint, tmp_path):
+def test_checkpoint_from_before_the_shift_and_scale_options_counts_as_without_them(tiny_checkpoint, tmp_path):
     state = load_checkpoint(tiny_checkpoint)
-    del state["train_config"]["shift_m"]
+    del state["train_config"]["shift_m"], state["train_config"]["scale"]
     old = tmp_path / "old.pt"
     torch.save(state, old)
     assert train_policy("insert", "oracle", checkpoint=old, config=TrainConfig(**state["train_config"]),
@@ -122,6 +123,9 @@ def test_checkpoint_from_before_the_shift_option_counts_as_unshifted(tiny_checkp
     with pytest.raises(errors.ConfigError, match="other settings"):
         train_policy("insert", "oracle", checkpoint=old, progress=False,
                      config=TrainConfig(**{**state["train_config"], "shift_m": (0.05, 0.05, 0.02)}))
+    with pytest.raises(errors.ConfigError, match="other settings"):
+        train_policy("insert", "oracle", checkpoint=old, progress=False,
+                     config=TrainConfig(**{**state["train_config"], "scale": 0.3}))
 
 
 def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, monkeypatch):
@@ -140,6 +144,28 @@ def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, m
     assert f"| insert | pose | {k / 2:.0%} ({k}/2) |" in report["table"]
     assert (tmp_path / "chart.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((tmp_path / "study" / "results.json").read_text())["success"]["insert/pose/oracle"] == k / 2
+
+
+def test_study_pools_the_trials_of_every_training_run(tiny_demos, tiny_checkpoint, tmp_path, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    study = tmp_path / "study"
+    # A second training run, at the default path of its seed, evaluated on the same episode seeds.
+    second = train_policy("insert", "oracle", demos_dir=tiny_demos, model_config=TINY, progress=False,
+                          config=TrainConfig(steps=20, checkpoint_every=10, warmup=5, lr=2e-3, seed=1))
+    assert Path(second["checkpoint"]) == tmp_path / "home" / "robot" / "policies" / "insert-oracle-seed1.pt"
+    runs = [evaluate_policy("insert", "pose", "oracle", trials=2, checkpoint=tiny_checkpoint,
+                            record=trial_record(study, "insert", "pose", "oracle")),
+            evaluate_policy("insert", "pose", "oracle", trials=2, train_seed=1,
+                            record=trial_record(study, "insert", "pose", "oracle", 1))]
+    assert runs[1]["checkpoint"] == second["checkpoint"]
+    assert [o["seed"] for r in runs for o in r["outcomes"]] == [0, 1, 0, 1]
+    assert sorted(p.name for p in (study / "trials").iterdir()) == ["insert-pose-oracle-seed1.json",
+                                                                     "insert-pose-oracle.json"]
+    report = write_report(study, trials=2)
+    k = sum(o["success"] for r in runs for o in r["outcomes"])
+    assert f"| insert | pose | {k / 4:.0%} ({k}/4) |" in report["table"]
+    assert report["success"]["insert/pose/oracle"] == k / 4 and report["training_runs"]["insert/pose/oracle"] == 2
+    assert {"insert-oracle", "insert-oracle-seed1"} <= set(report["trainings"])
 
 
 def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bundle, tmp_path, monkeypatch):
