@@ -108,6 +108,8 @@ def _train(args) -> int:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     from .policy.train import TrainConfig, train_policy
 
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be at least 0, got {args.seed}")
     if args.shift is not None and not all(0.0 <= v <= 0.2 for v in args.shift):
         raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
     if args.scale is not None and not 0.0 <= args.scale <= 0.5:

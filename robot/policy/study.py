@@ -127,8 +127,10 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
         tmp.write_text(text)
         os.replace(tmp, path)
     runs = sorted(set(result["training_runs"].values())) or [1]
-    per_cell = (f"{trials} trials each" if runs == [1] else f"{trials} trials x {runs[0]} training runs"
-                if len(runs) == 1 else f"{trials} trials x {runs[0]}-{runs[-1]} training runs")
+    if runs == [1]:
+        per_cell = f"{trials} trials each"
+    else:
+        per_cell = f"{trials} trials x {runs[0] if len(runs) == 1 else f'{runs[0]}-{runs[-1]}'} training runs"
     for path in [out_dir / "chart.png"] + ([Path(chart)] if chart else []):
         bar_chart(means, observations, per_cell, path)
     return {**result, "table": text, "out": str(out_dir)}

@@ -103,11 +103,11 @@ def random_shift(geom, proprio, target_pos, shift_m, low, high, generator):
     if not bool((bound > 0).any()):  # off: no draw, the random stream stays as without the option
         return geom, proprio, target_pos
     delta = (2 * torch.rand(len(target_pos), 3, generator=generator) - 1) * bound
-    scale = 2.0 / (torch.as_tensor(high, dtype=torch.float32) - torch.as_tensor(low, dtype=torch.float32))
+    per_metre = 2.0 / (torch.as_tensor(high, dtype=torch.float32) - torch.as_tensor(low, dtype=torch.float32))
     geom = geom.clone()
-    geom[:, :, 1:4] += (delta * scale)[:, None, :, None, None]
+    geom[:, :, 1:4] += (delta * per_metre)[:, None, :, None, None]
     proprio = proprio.clone()
-    proprio[:, :3] += delta * scale
+    proprio[:, :3] += delta * per_metre
     return geom, proprio, target_pos + delta
 
 
