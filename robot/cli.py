@@ -30,6 +30,9 @@ def add_parser(sub) -> None:
     d.add_argument("--n", type=int, default=10, help="episodes (default 10)")
     d.add_argument("--out", type=Path, required=True, help="output folder (finished episodes are skipped)")
     d.add_argument("--size", type=int, nargs=2, default=(224, 224), metavar=("H", "W"), help="camera image size")
+    d.add_argument("--balanced", action="store_true",
+                   help="alternate the task's arrangements (pour, insert: which object stands where) over the episodes "
+                        "instead of drawing them")
     d.set_defaults(func=_demos)
 
     e = rsub.add_parser("expert", help="success rate of the scripted expert over seeded episodes")
@@ -60,7 +63,7 @@ def _add_policy_parsers(rsub, common) -> None:
     t.add_argument("--scale", type=float, default=None, metavar="SHARE",
                    help="augment by scaling each sample's scene about the table by up to this share (default off)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
-                                              "10 are recorded there if it is empty)")
+                                              "10 are recorded there, --balanced, if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
     t.add_argument("--bundle", type=Path, help="uad-lite bundle for affordance/dinov2 (default: the default bundle)")
     t.add_argument("--json", action="store_true", help="print the training summary as JSON")
@@ -189,7 +192,7 @@ def _demos(args) -> int:
     from .demos import record_demos
 
     paths = record_demos(args.task, args.out, args.n, setting=args.setting, seed=args.seed,
-                         camera_size=tuple(args.size))
+                         camera_size=tuple(args.size), balanced=args.balanced)
     print(f"{len(paths)} demonstrations of {args.task}/{args.setting} in {args.out}")
     return 0
 

@@ -6,7 +6,8 @@ run leaves only whole episodes and a rerun skips them). Arrays, for K keyframes 
 ``robot_mask`` (K, C, H, W) bool, ``proprio`` (K, 9), ``action`` (K, 7), ``instruction`` (K,) and ``part`` (K,)
 strings, each observation taken *before* its keyframe's action; ``intrinsics`` (C, 3, 3), ``extrinsics`` (C, 4, 4)
 camera-to-world (OpenCV convention; world points per pixel via `cameras.depth_to_world`), ``final_proprio``,
-``success`` and ``seed``. A PNG contact sheet of each episode is written beside it.
+``success``, ``seed`` and ``arrangement`` (the task's discrete layout choice when it was fixed, -1 when drawn).
+A PNG contact sheet of each episode is written beside it.
 """
 
 from __future__ import annotations
@@ -22,10 +23,11 @@ import numpy as np
 from .. import errors
 
 
-def run_expert_episode(env, seed: int, on_keyframe=None) -> dict:
-    """Reset `env` with `seed`, run its task's expert to the end; returns the outcome and timings."""
+def run_expert_episode(env, seed: int, on_keyframe=None, arrangement: int | None = None) -> dict:
+    """Reset `env` with `seed` (and `arrangement`, if given), run its task's expert to the end; returns the
+    outcome and timings."""
     t0 = time.perf_counter()
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options={"arrangement": arrangement})
     reports, success, steps = [], False, 0
     for action in env.task.expert(env):
         if on_keyframe is not None:
@@ -79,8 +81,13 @@ def atomic_save_npz(path: Path, **arrays) -> None:
 
 
 def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int = 0,
-                 camera_size: tuple[int, int] = (224, 224), progress: bool = True) -> list[Path]:
-    """Record `n` expert demonstrations of `task` into `out` (episode_<seed>.npz); finished ones are skipped."""
+                 camera_size: tuple[int, int] = (224, 224), progress: bool = True, balanced: bool = False) -> list[Path]:
+    """Record `n` expert demonstrations of `task` into `out` (episode_<seed>.npz); finished ones are skipped.
+
+    `balanced`: the i-th episode gets the task's arrangement i modulo `Task.arrangements` (pour and insert: the
+    two objects' places alternate) instead of a random one, so that few demonstrations cover every arrangement
+    equally (ten random draws of insert's put the marker in the same slot eight times). An episode recorded
+    with another arrangement is recorded again; a task with one arrangement (open) is recorded as without it."""
     from PIL import Image
 
     from . import make
@@ -91,7 +98,9 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
     env = make(task, setting, camera_size=camera_size, part_masks=True, robot_masks=True)
     names = env.camera_names
     seeds = list(range(seed, seed + n))
-    todo = [s for s in seeds if not (out / f"episode_{s:05d}.npz").exists()]
+    balanced = balanced and env.task.arrangements > 1  # a task with one arrangement draws nothing to balance
+    wanted = {s: (i % env.task.arrangements if balanced else -1) for i, s in enumerate(seeds)}
+    todo = [s for s in seeds if _recorded_arrangement(out / f"episode_{s:05d}.npz") != wanted[s]]
     it = todo
     if progress:
         from tqdm import tqdm
@@ -112,22 +121,31 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
             frames["instruction"].append(info["instruction"])
             frames["part"].append(info["part"])
 
-        result = run_expert_episode(env, s, on_keyframe=keep)
+        result = run_expert_episode(env, s, on_keyframe=keep, arrangement=None if wanted[s] < 0 else wanted[s])
         cam_info = env.camera_info()
         path = out / f"episode_{s:05d}.npz"
         arrays = {k: np.stack(v) if k not in ("instruction", "part") else np.array(v) for k, v in frames.items()}
         atomic_save_npz(path, **arrays, cameras=np.array(names), success=result["success"], seed=s,
+                        arrangement=wanted[s],
                         intrinsics=np.stack([cam_info[c]["intrinsics"] for c in names]),
                         extrinsics=np.stack([cam_info[c]["extrinsics"] for c in names]),
                         final_proprio=result["final_obs"]["proprio"], task=task, setting=setting)
         Image.fromarray(contact_sheet(arrays["rgb"], arrays["part_mask"])).save(path.with_suffix(".png"))
     env.close()
     meta = {"task": task, "setting": setting, "episodes": [f"episode_{s:05d}.npz" for s in seeds],
-            "cameras": names, "camera_size": list(camera_size)}
+            "cameras": names, "camera_size": list(camera_size), "balanced": balanced}
     tmp = out / "index.json.tmp"
     tmp.write_text(json.dumps(meta, indent=2))
     os.replace(tmp, out / "index.json")
     return [out / name for name in meta["episodes"]]
+
+
+def _recorded_arrangement(path: Path) -> int | None:
+    """The arrangement an episode file was recorded with (-1: drawn at random); None if there is no file."""
+    if not path.exists():
+        return None
+    with np.load(path) as episode:
+        return int(episode["arrangement"]) if "arrangement" in episode.files else -1
 
 
 def contact_sheet(rgb: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:

@@ -177,11 +177,18 @@ class PandaTaskEnv(gym.Env):
         return self.current_step.instruction
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Gymnasium reset; ``options={"arrangement": k}`` fixes the task's discrete layout choice (see
+        `Task.arrangements`: pour and insert swap two objects' places) instead of drawing it."""
+        arrangement = (options or {}).get("arrangement")
+        if arrangement is not None and (isinstance(arrangement, bool) or not isinstance(arrangement, (int, np.integer))
+                                        or not 0 <= arrangement < self.task.arrangements):
+            raise errors.ConfigError(f"task {self.task.name!r} has arrangements 0..{self.task.arrangements - 1}, "
+                                     f"got {arrangement!r}")
         super().reset(seed=None if seed is None else int(seed) * len(self.task.settings)
                       + self.task.settings.index(self.setting))
         self._mj.mj_resetData(self.model, self.data)
         self.controller.reset()
-        self.layout = self.task.randomize(self, self.np_random)
+        self.layout = self.task.randomize(self, self.np_random, arrangement)
         self._mj.mj_forward(self.model, self.data)
         for _ in range(10):  # let the objects settle on the table
             self.controller.tick()

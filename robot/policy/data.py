@@ -52,6 +52,19 @@ def episode_files(demos_dir: Path) -> list[Path]:
     return files
 
 
+def demos_digest(demos_dir: Path) -> str:
+    """Short hash of a demonstrations folder: every episode's name, seed, arrangement, proprioception and actions
+    (what a policy learns from), so a checkpoint can tell that its demonstrations were recorded again."""
+    h = hashlib.sha256()
+    for f in episode_files(demos_dir):
+        with np.load(f) as d:
+            h.update(f.name.encode())
+            h.update(repr((int(d["seed"]), int(d["arrangement"]) if "arrangement" in d.files else -1)).encode())
+            for key in ("proprio", "action"):
+                h.update(np.ascontiguousarray(d[key], np.float32).tobytes())
+    return h.hexdigest()[:12]
+
+
 def _episode_digest(rgb: np.ndarray, instructions: list[str], low, high) -> str:
     h = hashlib.sha256(np.ascontiguousarray(rgb).tobytes())
     h.update("\n".join(instructions).encode())

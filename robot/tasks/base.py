@@ -49,13 +49,17 @@ class Task:
     cameras: tuple[CameraSpec, ...] = ()
     workspace: Workspace = Workspace()
     max_keyframes: int = 10
+    arrangements: int = 1  # discrete layouts `randomize` chooses among (which object stands in which slot)
 
     def build(self, spec, setting: str) -> Scene:
         """Add this setting's objects to `spec`; return them with the steps."""
         raise NotImplementedError
 
-    def randomize(self, env: "PandaTaskEnv", rng: np.random.Generator) -> dict:
-        """Place the objects at a random layout (sets qpos / body poses); returns the layout drawn."""
+    def randomize(self, env: "PandaTaskEnv", rng: np.random.Generator, arrangement: int | None = None) -> dict:
+        """Place the objects at a random layout (sets qpos / body poses); returns the layout drawn.
+
+        `arrangement` (0 .. `arrangements` - 1) fixes the discrete choice instead of drawing it; the draw is
+        made either way, so the rest of the layout is the seed's."""
         raise NotImplementedError
 
     def check(self, env: "PandaTaskEnv") -> Success:

@@ -35,6 +35,7 @@ class InsertTask(Task):
     cameras = (CameraSpec("front", eye=(1.2, 0.0, 0.6), target=(0.52, 0.05, 0.05), fovy=45),
                CameraSpec("left", eye=(0.85, 0.6, 0.5), target=(0.52, 0.05, 0.05), fovy=50),
                CameraSpec("right", eye=(0.85, -0.6, 0.5), target=(0.52, 0.05, 0.05), fovy=50))
+    arrangements = 2  # swapped or not
     max_keyframes = 8
 
     def build(self, spec, setting: str) -> Scene:
@@ -48,9 +49,10 @@ class InsertTask(Task):
         # reach, grasp, lift; hold it upright above the holder, insert, move the gripper away
         return Scene({"marker": marker, "carrot": carrot, "holder": holder, "item": item}, steps)
 
-    def randomize(self, env, rng) -> dict:
+    def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
-        swap = bool(rng.integers(2))
+        swap = bool(rng.integers(2))  # drawn even when fixed, so the rest of the layout stays the seed's
+        swap = swap if arrangement is None else bool(arrangement)
         slots = {"marker": (0.5, -0.02 if swap else -0.12), "carrot": (0.5, -0.12 if swap else -0.02)}
         layout = {"swapped": swap}
         for role, centre in slots.items():

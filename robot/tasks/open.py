@@ -39,7 +39,7 @@ class OpenTask(Task):
             [Step(f"door of the {k} -- region to pull open", "cabinet/door")]  # reach, grasp; pull
         return Scene({"cabinet": cabinet}, steps)
 
-    def randomize(self, env, rng) -> dict:
+    def randomize(self, env, rng, arrangement=None) -> dict:
         xy = jitter(rng, (0.62, 0.0), (0.05, 0.05))
         yaw = float(rng.uniform(-1, 1) * math.radians(15))
         env.place(env.scene.objects["cabinet"], [xy[0], xy[1], 0.0], yaw_quat(yaw))

@@ -34,6 +34,7 @@ class PourTask(Task):
     cameras = (CameraSpec("front", eye=(1.3, 0.0, 0.6), target=(0.58, 0.0, 0.08), fovy=45),
                CameraSpec("left", eye=(1.0, 0.65, 0.55), target=(0.58, 0.0, 0.08), fovy=50),
                CameraSpec("right", eye=(1.0, -0.65, 0.55), target=(0.58, 0.0, 0.08), fovy=50))
+    arrangements = 2  # swapped or not
     max_keyframes = 6
 
     def build(self, spec, setting: str) -> Scene:
@@ -50,9 +51,10 @@ class PourTask(Task):
             [Step(into, target_part)] * 2  # reach, grasp; bring the opening over the target, tilt
         return Scene({"vessel": vessel, "bowl": bowl, "plant": plant, "target": target}, steps)
 
-    def randomize(self, env, rng) -> dict:
+    def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
-        swap = bool(rng.integers(2))
+        swap = bool(rng.integers(2))  # drawn even when fixed, so the rest of the layout stays the seed's
+        swap = swap if arrangement is None else bool(arrangement)
         spots = {"vessel": (0.58, 0.0), "bowl": (0.6, -0.2 if swap else 0.2), "plant": (0.6, 0.2 if swap else -0.2)}
         layout = {"swapped": swap}
         for role, center in spots.items():

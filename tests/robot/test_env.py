@@ -23,6 +23,27 @@ def test_settings_draw_different_layouts_for_the_same_seed():
     assert train.reset(seed=0)[1]["layout"] != pose_.reset(seed=0)[1]["layout"]
 
 
+def test_arrangement_option_fixes_the_swap_and_keeps_the_rest_of_the_layout(pour_env):
+    _, drawn = pour_env.reset(seed=5)
+    natural = int(drawn["layout"]["swapped"])
+    assert pour_env.reset(seed=5, options={"arrangement": natural})[1]["layout"] == drawn["layout"]
+    other = pour_env.reset(seed=5, options={"arrangement": 1 - natural})[1]["layout"]
+    assert other["swapped"] == (not drawn["layout"]["swapped"])
+    assert other["vessel"] == drawn["layout"]["vessel"]  # the same draws, the containers' slots exchanged
+    assert np.allclose(np.abs(other["bowl"][1]), np.abs(drawn["layout"]["plant"][1]), atol=0.061)
+    assert np.sign(other["bowl"][1]) == np.sign(drawn["layout"]["plant"][1])
+    for bad in (2, -1, True, "0", 0.0):
+        with pytest.raises(ConfigError, match="arrangements 0..1"):
+            pour_env.reset(seed=5, options={"arrangement": bad})
+
+
+def test_a_task_without_arrangements_takes_only_arrangement_zero():
+    env = make("open", "train", camera_size=None)
+    assert env.reset(seed=1, options={"arrangement": 0})[1]["layout"] == env.reset(seed=1)[1]["layout"]
+    with pytest.raises(ConfigError, match="arrangements 0..0"):
+        env.reset(seed=1, options={"arrangement": 1})
+
+
 def test_observation_matches_spaces(insert_cam_env):
     env = insert_cam_env
     obs, info = env.reset(seed=0)

@@ -113,18 +113,39 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
                      progress=False, config=TrainConfig(**{**config, "steps": 50}))
 
 
-def test_checkpoint_from_before_the_shift_and_scale_options_counts_as_without_them(tiny_checkpoint, tmp_path):
+def test_a_checkpoint_refuses_demonstrations_recorded_again(tiny_checkpoint, tiny_demos, tmp_path):
+    import shutil
+
+    from uad_lite.robot.demos import record_demos
+
+    demos = tmp_path / "insert"
+    shutil.copytree(tiny_demos, demos)
+    assert train_policy("insert", "oracle", demos_dir=demos, checkpoint=tiny_checkpoint, progress=False,
+                        config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
+    record_demos("insert", demos, 2, camera_size=(32, 32), progress=False, balanced=True)  # episode 0 changes
+    with pytest.raises(errors.ConfigError, match="other demonstrations"):
+        train_policy("insert", "oracle", demos_dir=demos, checkpoint=tiny_checkpoint, progress=False,
+                     config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))
+    state = load_checkpoint(tiny_checkpoint)
+    del state["demos_digest"]  # a checkpoint from before the digest cannot tell: it is trusted
+    torch.save(state, tmp_path / "old.pt")
+    assert train_policy("insert", "oracle", demos_dir=demos, checkpoint=tmp_path / "old.pt", progress=False,
+                        config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
+
+
+def test_checkpoint_from_before_the_shift_and_scale_options_counts_as_without_them(tiny_checkpoint, tiny_demos,
+                                                                                   tmp_path):
     state = load_checkpoint(tiny_checkpoint)
     del state["train_config"]["shift_m"], state["train_config"]["scale"]
     old = tmp_path / "old.pt"
     torch.save(state, old)
-    assert train_policy("insert", "oracle", checkpoint=old, config=TrainConfig(**state["train_config"]),
+    assert train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, config=TrainConfig(**state["train_config"]),
                         progress=False)["complete"]
     with pytest.raises(errors.ConfigError, match="other settings"):
-        train_policy("insert", "oracle", checkpoint=old, progress=False,
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, progress=False,
                      config=TrainConfig(**{**state["train_config"], "shift_m": (0.05, 0.05, 0.02)}))
     with pytest.raises(errors.ConfigError, match="other settings"):
-        train_policy("insert", "oracle", checkpoint=old, progress=False,
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, progress=False,
                      config=TrainConfig(**{**state["train_config"], "scale": 0.3}))
 
 

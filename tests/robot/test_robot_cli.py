@@ -47,6 +47,33 @@ def test_expert_json_and_demos(capsys, tmp_path):
     mtime = episode.stat().st_mtime_ns
     assert main(["robot", "demos", "--task", "open", "--n", "1", "--out", str(out), "--size", "24", "32"]) == 0
     assert episode.stat().st_mtime_ns == mtime  # finished episodes are not redone
+    assert main(["robot", "demos", "--task", "open", "--n", "1", "--out", str(out), "--size", "24", "32",
+                 "--balanced"]) == 0
+    assert episode.stat().st_mtime_ns == mtime  # open has one arrangement: nothing to balance, nothing redone
+
+
+@pytest.mark.slow
+def test_balanced_demos_alternate_the_arrangements_and_redo_other_episodes(tmp_path):
+    from uad_lite.robot import make
+
+    out = tmp_path / "demos"
+    args = ["robot", "demos", "--task", "insert", "--n", "2", "--out", str(out), "--size", "16", "16"]
+    assert main(args) == 0  # drawn at random: insert's seeds 0 and 1 both swap the objects
+    first = [out / f"episode_{s:05d}.npz" for s in (0, 1)]
+    assert [int(np.load(p)["arrangement"]) for p in first] == [-1, -1]
+    mtimes = [p.stat().st_mtime_ns for p in first]
+    assert main(args + ["--balanced"]) == 0
+    assert [int(np.load(p)["arrangement"]) for p in first] == [0, 1]
+    assert all(p.stat().st_mtime_ns != m for p, m in zip(first, mtimes))  # recorded again, arrangement fixed
+    env = make("insert", "train", camera_size=None)
+    for seed, p in zip((0, 1), first):
+        with np.load(p) as d:  # the recorded grasp is where the arrangement put the marker
+            layout = env.reset(seed=seed, options={"arrangement": int(d["arrangement"])})[1]["layout"]
+            assert abs(float(d["action"][1][1]) - layout["marker"][1]) < 0.01 and bool(d["success"])
+    assert json.loads((out / "index.json").read_text())["balanced"] is True
+    mtimes = [p.stat().st_mtime_ns for p in first]
+    assert main(args + ["--balanced"]) == 0
+    assert [p.stat().st_mtime_ns for p in first] == mtimes  # finished balanced episodes are kept
 
 
 @pytest.mark.slow
