@@ -160,8 +160,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     """Train (or finish training) the `obs` policy of `task`; returns a summary with the wall time.
 
     `demos_dir` defaults to ``$UAD_LITE_HOME/robot/demos/<task>`` (10 demonstrations are recorded there at
-    128 x 128 if it has none, balanced over the task's arrangements: `record_demos`), `checkpoint` to ``policies/<task>-<obs>.pt`` (``-seed<N>`` added for training
-    seed N > 0); `bundle` is the uad-lite bundle for the affordance and dinov2 observations
+    128 x 128 if it has none, balanced over the task's arrangements: `record_demos`), `checkpoint` to
+    ``policies/<task>-<obs>.pt`` (``-seed<N>`` added for training seed N > 0); `bundle` is the uad-lite bundle for the affordance and dinov2 observations
     (default: the default bundle); `model_config` overrides `PolicyConfig` fields (e.g. a tiny model in tests).
     """
     import torch
@@ -190,15 +190,16 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
                                  f"delete it or give another --checkpoint")
     if state is not None:
         check_observation_version(state, checkpoint)
-    has_demos = any(demos_dir.glob("episode_*.npz"))
-    if state is not None and has_demos and state.get("demos_digest") not in (None, demos_digest(demos_dir)):
+    digest = demos_digest(demos_dir) if any(demos_dir.glob("episode_*.npz")) else None
+    if state is not None and digest is not None and state.get("demos_digest") not in (None, digest):
         raise errors.ConfigError(f"{checkpoint} was trained on other demonstrations than those in {demos_dir} now "
                                  f"(recorded again?); delete it or give another --checkpoint")
     if state is not None and state["complete"]:
         return summary(state, checkpoint)
 
-    if not has_demos:
+    if digest is None:
         record_demos(task, demos_dir, config.demos, camera_size=CAMERA_SIZE, progress=progress, balanced=True)
+        digest = demos_digest(demos_dir)
     uad_model = None
     if obs in ("affordance", "dinov2"):
         import uad_lite
@@ -237,7 +238,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
                                                                "target_pos", "target_rot", "target_grip")}
     meta = {"task": task, "obs": obs, "obs_version": OBSERVATION_VERSIONS[obs], "cameras": data.cameras,
             "samples": len(data), "episodes": sorted({int(e) for e in data.episode}), "demos_dir": str(demos_dir),
-            "demos_digest": demos_digest(demos_dir),
+            "demos_digest": digest,
             "bundle": ({"name": uad_model.bundle.name, "path": str(uad_model.bundle.path),
                         "fingerprint": bundle_fingerprint(uad_model.bundle, obs)} if uad_model else None),
             "feature_s": round(data_s, 1)}

@@ -54,6 +54,13 @@ def upright(pose: np.ndarray, max_tilt_deg: float = 20.0) -> bool:
     return bool(pose[2, 2] >= np.cos(np.radians(max_tilt_deg)))
 
 
+def draw_arrangement(rng: np.random.Generator, arrangements: int, fixed: int | None) -> int:
+    """One of `arrangements` discrete layouts: `fixed` if given, else drawn; `rng` draws either way, so the
+    rest of the layout stays the seed's."""
+    drawn = int(rng.integers(arrangements))
+    return drawn if fixed is None else int(fixed)
+
+
 def jitter(rng: np.random.Generator, center, half_range) -> np.ndarray:
     """`center` plus a uniform offset in [-half_range, half_range] per axis."""
     c, h = np.asarray(center, float), np.asarray(half_range, float)

@@ -20,7 +20,7 @@ from .. import objects
 from ..cameras import CameraSpec
 from ..geometry import pose, pose_to_action
 from .base import Scene, Step, Success, Task
-from .common import in_container, jitter, rest_on_table, rotate_about, top_grasp
+from .common import draw_arrangement, in_container, jitter, rest_on_table, rotate_about, top_grasp
 
 LIFT_Z = 0.28
 ABOVE_RIM = 0.025  # the expert holds the lower end this far over the rim before lowering it in
@@ -51,8 +51,7 @@ class InsertTask(Task):
 
     def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
-        swap = bool(rng.integers(2))  # drawn even when fixed, so the rest of the layout stays the seed's
-        swap = swap if arrangement is None else bool(arrangement)
+        swap = bool(draw_arrangement(rng, self.arrangements, arrangement))
         slots = {"marker": (0.5, -0.02 if swap else -0.12), "carrot": (0.5, -0.12 if swap else -0.02)}
         layout = {"swapped": swap}
         for role, centre in slots.items():

@@ -19,7 +19,7 @@ from .. import objects, panda
 from ..cameras import CameraSpec
 from ..geometry import pose, pose_to_action
 from .base import Scene, Step, Success, Task
-from .common import in_container, jitter, rest_on_table, rotate_about, side_grasp, upright
+from .common import draw_arrangement, in_container, jitter, rest_on_table, rotate_about, side_grasp, upright
 
 POUR_TILT_DEG = 115.0
 POUR_ABOVE_RIM = 0.07  # the expert holds the opening this high over the rim: the hand clears the container
@@ -53,8 +53,7 @@ class PourTask(Task):
 
     def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
-        swap = bool(rng.integers(2))  # drawn even when fixed, so the rest of the layout stays the seed's
-        swap = swap if arrangement is None else bool(arrangement)
+        swap = bool(draw_arrangement(rng, self.arrangements, arrangement))
         spots = {"vessel": (0.58, 0.0), "bowl": (0.6, -0.2 if swap else 0.2), "plant": (0.6, 0.2 if swap else -0.2)}
         layout = {"swapped": swap}
         for role, center in spots.items():
