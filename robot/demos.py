@@ -140,12 +140,18 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
     return [out / name for name in meta["episodes"]]
 
 
+def episode_arrangement(episode) -> int:
+    """The arrangement a loaded episode (`np.load` of its file) was recorded with; -1: drawn at random (also
+    for episodes from before the key existed)."""
+    return int(episode["arrangement"]) if "arrangement" in episode.files else -1
+
+
 def _recorded_arrangement(path: Path) -> int | None:
-    """The arrangement an episode file was recorded with (-1: drawn at random); None if there is no file."""
+    """`episode_arrangement` of an episode file; None if there is no file."""
     if not path.exists():
         return None
     with np.load(path) as episode:
-        return int(episode["arrangement"]) if "arrangement" in episode.files else -1
+        return episode_arrangement(episode)
 
 
 def contact_sheet(rgb: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:

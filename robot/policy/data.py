@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from ... import errors
 from ..cameras import depth_to_world
-from ..demos import atomic_save_npz
+from ..demos import atomic_save_npz, episode_arrangement
 from . import robot_home
 from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_VERSIONS, BackboneViews, bundle_fingerprint, \
     geometry_channels, object_mask, proprio_features, rotation_matrix, visual_input
@@ -59,7 +59,7 @@ def demos_digest(demos_dir: Path) -> str:
     for f in episode_files(demos_dir):
         with np.load(f) as d:
             h.update(f.name.encode())
-            h.update(repr((int(d["seed"]), int(d["arrangement"]) if "arrangement" in d.files else -1)).encode())
+            h.update(repr((int(d["seed"]), episode_arrangement(d))).encode())
             for key in ("proprio", "action"):
                 h.update(np.ascontiguousarray(d[key], np.float32).tobytes())
     return h.hexdigest()[:12]
