@@ -36,6 +36,27 @@ class CameraSpec:
                                   fovy=self.fovy)
 
 
+def mirror_order(specs, names: list[str]) -> list[int] | None:
+    """For cameras `names` (of `specs`): the index of each one's mirror image in the plane y = 0 (the camera
+    whose eye and target are its own with y negated), or None if some camera has no mirror image there.
+
+    Seen through its mirror camera and flipped left-right, a camera's image is what it would see of the scene
+    mirrored in y = 0, which is what `policy.train`'s mirror augmentation uses."""
+    by_name = {c.name: c for c in specs}
+    flip = np.array([1.0, -1.0, 1.0])
+    order = []
+    for name in names:
+        c = by_name[name]
+        match = [i for i, other in enumerate(names)
+                 if np.allclose(np.array(by_name[other].eye) * flip, c.eye, atol=1e-6)
+                 and np.allclose(np.array(by_name[other].target) * flip, c.target, atol=1e-6)
+                 and by_name[other].fovy == c.fovy]
+        if not match:
+            return None
+        order.append(match[0])
+    return order
+
+
 def intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
     """Pinhole matrix of a MuJoCo camera rendered at height x width (square pixels)."""
     f = 0.5 * height / np.tan(np.radians(fovy_deg) / 2)

@@ -62,6 +62,8 @@ def _add_policy_parsers(rsub, common) -> None:
                    help="augment with a random 3-D shift of each sample's scene up to these metres (default off)")
     t.add_argument("--scale", type=float, default=None, metavar="SHARE",
                    help="augment by scaling each sample's scene about the table by up to this share (default off)")
+    t.add_argument("--mirror", type=float, default=None, metavar="SHARE",
+                   help="augment by mirroring this share of the samples in the plane y = 0 (default off)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there, --balanced, if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
@@ -117,9 +119,12 @@ def _train(args) -> int:
         raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
     if args.scale is not None and not 0.0 <= args.scale <= 0.5:
         raise ConfigError(f"--scale must be a share in [0, 0.5], got {args.scale}")
+    if args.mirror is not None and not 0.0 <= args.mirror <= 1.0:
+        raise ConfigError(f"--mirror must be a share in [0, 1], got {args.mirror}")
     config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),
                          **({"shift_m": tuple(args.shift)} if args.shift is not None else {}),
-                         **({"scale": args.scale} if args.scale is not None else {}))
+                         **({"scale": args.scale} if args.scale is not None else {}),
+                         **({"mirror": args.mirror} if args.mirror is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, progress=not args.json)
     if args.json:

@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ... import errors
+from ..cameras import mirror_order
 from . import check_observation, default_checkpoint, default_demos_dir
+from .data import EULER
 from .observations import CAMERA_SIZE, OBSERVATION_VERSIONS, bundle_fingerprint
 
 
@@ -33,6 +35,7 @@ class TrainConfig:
     crop_pad: int = 8          # random crop: pad each view by this many pixels, crop back at a random offset
     shift_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # random 3-D shift of the scene and keyframe (off)
     scale: float = 0.0         # random scaling of the scene and keyframe by up to this share, about the table (off)
+    mirror: float = 0.0        # share of samples mirrored in the plane y = 0 (off; needs mirror-symmetric cameras)
     seed: int = 0
     checkpoint_every: int = 100
     demos: int = 10            # demonstrations recorded when the demos folder is empty
@@ -92,6 +95,37 @@ def random_crop(visual, geom, valid, pad: int, generator):
             crop(val)[:, 0].bool().unflatten(0, (b, v)))
 
 
+def random_mirror(visual, geom, valid, proprio, target_pos, target_rot, share: float, order, generator):
+    """Mirror a random `share` of the samples in the plane y = 0 (the workspace box is symmetric about it): each
+    view is replaced by its mirror camera's view (`order`, from `cameras.mirror_order`) flipped left-right, and
+    world y, the TCP pose and the target keyframe are mirrored with it. A demonstration of a door hinged on the
+    left becomes one of a door hinged on the right; the gripper is symmetric about its fingers' plane, so the
+    mirrored grasp is a grasp."""
+    import torch
+
+    if share <= 0:  # off: no draw, the random stream stays as without the option
+        return visual, geom, valid, proprio, target_pos, target_rot
+    flip = torch.rand(len(target_pos), generator=generator) < share
+
+    def mirrored(x, negate=()):
+        m = x[flip][:, order].flip(-1)
+        for c in negate:
+            m[:, :, c] = -m[:, :, c]
+        out = x.clone()
+        out[flip] = m
+        return out
+
+    visual, geom, valid = mirrored(visual), mirrored(geom, negate=(2,)), mirrored(valid)
+    # Rotation R -> M R M with M = diag(1, -1, 1): the rotation matrix's columns (x, -y, z) * (1, -1, 1), the
+    # position's y, and the Euler angles about x and z change sign (M R_x(a) M = R_x(-a), R_y kept).
+    sign = lambda values: torch.tensor(values, dtype=torch.float32)  # noqa: E731
+    proprio, target_pos, target_rot = proprio.clone(), target_pos.clone(), target_rot.clone()
+    proprio[flip, :9] *= sign([1, -1, 1, 1, -1, 1, -1, 1, -1])
+    target_pos[flip] *= sign([1, -1, 1])
+    target_rot[flip] *= sign([1 if axis == "y" else -1 for axis in EULER])
+    return visual, geom, valid, proprio, target_pos, target_rot
+
+
 def random_shift(geom, proprio, target_pos, shift_m, low, high, generator):
     """Move the whole scene by one random vector per sample, up to `shift_m` metres along each axis: the world
     xyz channels, the TCP position and the target keyframe alike (as RVT augments its point clouds). Depth and
@@ -142,8 +176,8 @@ def random_scale(geom, valid, proprio, target_pos, scale, low, high, generator):
 
 def _result_settings(config: dict) -> dict:
     """The settings that change the trained weights (not the thread count or checkpoint interval); a checkpoint
-    from before `TrainConfig.shift_m` or `scale` existed was trained without them."""
-    config = {"shift_m": (0.0, 0.0, 0.0), "scale": 0.0, **config}
+    from before `TrainConfig.shift_m`, `scale` or `mirror` existed was trained without them."""
+    config = {"shift_m": (0.0, 0.0, 0.0), "scale": 0.0, "mirror": 0.0, **config}
     config["shift_m"] = tuple(float(v) for v in config["shift_m"])
     return {k: v for k, v in config.items() if k not in ("threads", "checkpoint_every")}
 
@@ -178,8 +212,15 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     config = config or TrainConfig()
     if config.steps < 1 or config.batch_size < 1:
         raise errors.ConfigError(f"steps and batch size must be at least 1, got {config.steps}, {config.batch_size}")
+    if not 0.0 <= config.mirror <= 1.0:
+        raise errors.ConfigError(f"mirror must be a share in [0, 1], got {config.mirror}")
     task_def = get_task(task)
     low, high = task_def.workspace.low, task_def.workspace.high
+    camera_names = [c.name for c in task_def.cameras]
+    mirror = mirror_order(task_def.cameras, camera_names) if config.mirror > 0 else None
+    if config.mirror > 0 and (mirror is None or not math.isclose(low[1], -high[1])):
+        raise errors.ConfigError(f"{task}'s cameras and workspace are not mirror images of themselves in the plane "
+                                 f"y = 0, so its demonstrations cannot be mirrored")
     demos_dir = Path(demos_dir) if demos_dir is not None else default_demos_dir(task)
     checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs, config.seed)
     torch.set_num_threads(config.threads)
@@ -211,6 +252,9 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     t_data = time.perf_counter()
     data = load_demos(demos_dir, obs, low, high, model=uad_model, progress=progress)
     data_s = time.perf_counter() - t_data
+    if mirror is not None and data.cameras != camera_names:
+        raise errors.DatasetError(f"the demonstrations in {demos_dir} have cameras {data.cameras}, {task} has "
+                                  f"{camera_names}: they cannot be mirrored")
 
     torch.manual_seed(config.seed)
     cfg = PolicyConfig(obs=obs, views=len(data.cameras), low=tuple(low), high=tuple(high),
@@ -260,13 +304,14 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     for step in range(start, config.steps):
         idx = torch.from_numpy(rng.integers(0, len(data), config.batch_size))
         b = {k: v[idx] for k, v in tensors.items()}
-        visual, geom, valid = random_crop(policy.visual(b["visual"]), b["geom"], b["valid"], config.crop_pad,
-                                          augment_rng)
-        geom, proprio, target = random_shift(geom, b["proprio"], b["target_pos"], config.shift_m, low, high,
-                                               augment_rng)
+        visual, geom, valid, proprio, target, target_rot = random_mirror(
+            policy.visual(b["visual"]), b["geom"], b["valid"], b["proprio"], b["target_pos"], b["target_rot"],
+            config.mirror, mirror, augment_rng)
+        visual, geom, valid = random_crop(visual, geom, valid, config.crop_pad, augment_rng)
+        geom, proprio, target = random_shift(geom, proprio, target, config.shift_m, low, high, augment_rng)
         geom, proprio, target = random_scale(geom, valid, proprio, target, config.scale, low, high, augment_rng)
         out = policy(visual, geom, valid, proprio, b["step"])
-        losses = policy_loss(out, target, b["target_rot"], b["target_grip"])
+        losses = policy_loss(out, target, target_rot, b["target_grip"])
         optim.zero_grad(set_to_none=True)
         losses["loss"].backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)

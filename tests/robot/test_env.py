@@ -3,7 +3,7 @@ import pytest
 
 from uad_lite.errors import ConfigError
 from uad_lite.robot import make
-from uad_lite.robot.cameras import project
+from uad_lite.robot.cameras import depth_to_world, mirror_order, project
 
 
 def test_reset_is_deterministic_by_seed(pour_env):
@@ -59,6 +59,23 @@ def test_observation_matches_spaces(insert_cam_env):
     assert any(v["robot_mask"].any() for v in obs["cameras"].values())  # so is the arm
     assert not any((v["robot_mask"] & v["part_mask"]).any() for v in obs["cameras"].values())
     assert env.action_space.contains(env.action_space.sample())
+
+
+@pytest.mark.parametrize("task", ["pour", "open", "insert"])
+def test_mirror_order_pairs_each_camera_with_its_mirror_image(task):
+    env = make(task, "train", camera_size=(12, 16))
+    env.reset(seed=0)
+    names = list(env.camera_names)
+    order = mirror_order(env.task.cameras, names)
+    if task == "insert":  # its cameras look at y = 0.05: no camera is another's mirror image in y = 0
+        assert order is None
+        return
+    assert order == {"pour": [0, 2, 1], "open": [1, 0]}[task]
+    info = env.camera_info()
+    points = {n: depth_to_world(np.ones((12, 16), np.float32), info[n]["intrinsics"], info[n]["extrinsics"])
+              for n in names}
+    for name, j in zip(names, order):  # each pixel's point, mirrored, is the mirror camera's left-right flipped pixel's
+        np.testing.assert_allclose(points[name] * [1, -1, 1], points[names[j]][:, ::-1], atol=1e-5)
 
 
 def test_point_cloud_is_consistent_with_the_cameras(insert_cam_env):

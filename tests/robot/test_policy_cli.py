@@ -15,6 +15,7 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--steps", "0"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--shift", "0.05", "0.05", "-0.01"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--scale", "0.8"],
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--mirror", "1.5"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--seed", "-1"],
     ["robot", "eval", "--task", "stack", "--obs", "rgb"],
     ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],

@@ -8,7 +8,8 @@ torch = pytest.importorskip("torch")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from uad_lite.robot.policy.data import rotation_target  # noqa: E402
-from uad_lite.robot.policy.train import random_scale, random_shift  # noqa: E402
+from uad_lite.robot.policy.observations import proprio_features  # noqa: E402
+from uad_lite.robot.policy.train import random_mirror, random_scale, random_shift  # noqa: E402
 from uad_lite.robot.policy.model import (KeyframePolicy, PolicyConfig, decode_action, decode_angles,  # noqa: E402
                                          policy_loss, rotation_soft_labels)
 
@@ -101,6 +102,45 @@ def test_random_scale_scales_every_valid_point_with_the_target_about_the_table()
     state = g.get_state()
     same = random_scale(geom, valid, proprio, target, 0.0, LOW, HIGH, g)
     assert same[0] is geom and same[2] is target and torch.equal(g.get_state(), state)
+
+
+def test_random_mirror_gives_the_samples_of_the_mirrored_scene():
+    rng = np.random.default_rng(0)
+    M = np.diag([1.0, -1.0, 1.0])
+    wxyz = lambda R: np.roll(Rotation.from_matrix(R).as_quat(), 1)  # noqa: E731
+    proprio, target, rot, mirrored = [], [], [], []
+    for R_tcp, R_goal in Rotation.random(8, random_state=1).as_matrix().reshape(4, 2, 3, 3):
+        tcp, goal = rng.uniform(LOW, HIGH), rng.uniform(LOW, HIGH)
+        raw, action = np.r_[tcp, wxyz(R_tcp), 0.03, 1.0], np.r_[goal, Rotation.from_matrix(R_goal).as_rotvec(), 0.0]
+        proprio.append(proprio_features(raw, LOW, HIGH))
+        target.append(goal)
+        rot.append(rotation_target(raw, action))
+        # The same keyframe in the scene mirrored in y = 0, written as a demonstration of that scene would be.
+        raw_m = np.r_[tcp * [1, -1, 1], wxyz(M @ R_tcp @ M), 0.03, 1.0]
+        action_m = np.r_[goal * [1, -1, 1], Rotation.from_matrix(M @ R_goal @ M).as_rotvec(), 0.0]
+        mirrored.append((proprio_features(raw_m, LOW, HIGH), goal * [1, -1, 1], rotation_target(raw_m, action_m)))
+    f32 = lambda x: torch.tensor(np.array(x), dtype=torch.float32)  # noqa: E731
+    proprio, target, rot = f32(proprio), f32(target), f32(rot)
+    p = tiny_policy(views=3)
+    visual, geom, valid, _, _ = batch(p, b=4)
+    order = [0, 2, 1]  # pour's cameras: the front one sees itself mirrored, left and right each other
+    out = random_mirror(visual, geom, valid, proprio, target, rot, 1.0, order, torch.Generator().manual_seed(0))
+    for got, i in zip(out[3:], range(3)):
+        torch.testing.assert_close(got, f32([m[i] for m in mirrored]), rtol=0, atol=1e-5)
+    assert torch.equal(out[0], visual[:, order].flip(-1)) and torch.equal(out[2], valid[:, order].flip(-1))
+    assert torch.equal(out[1][:, :, 2], -geom[:, order, 2].flip(-1))  # world y, the other channels as they are
+    assert torch.equal(out[1][:, :, [0, 1, 3]], geom[:, order][:, :, [0, 1, 3]].flip(-1))
+    twice = random_mirror(*out, 1.0, order, torch.Generator().manual_seed(0))
+    for a, b in zip(twice, (visual, geom, valid, proprio, target, rot)):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
+    some = random_mirror(visual, geom, valid, proprio, target, rot, 0.5, order, torch.Generator().manual_seed(1))
+    flipped = (some[4][:, 1] != target[:, 1]).tolist()
+    assert any(flipped) and not all(flipped)  # a share of the samples, each one whole
+    assert all(torch.equal(some[0][i], visual[i]) for i in range(4) if not flipped[i])
+    g = torch.Generator().manual_seed(1)
+    state = g.get_state()
+    same = random_mirror(visual, geom, valid, proprio, target, rot, 0.0, order, g)
+    assert same[0] is visual and same[4] is target and torch.equal(g.get_state(), state)
 
 
 def test_soft_labels_and_decoding_round_trip():

@@ -133,10 +133,9 @@ def test_a_checkpoint_refuses_demonstrations_recorded_again(tiny_checkpoint, tin
                         config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
 
 
-def test_checkpoint_from_before_the_shift_and_scale_options_counts_as_without_them(tiny_checkpoint, tiny_demos,
-                                                                                   tmp_path):
+def test_checkpoint_from_before_the_augmentation_options_counts_as_without_them(tiny_checkpoint, tiny_demos, tmp_path):
     state = load_checkpoint(tiny_checkpoint)
-    del state["train_config"]["shift_m"], state["train_config"]["scale"]
+    del state["train_config"]["shift_m"], state["train_config"]["scale"], state["train_config"]["mirror"]
     old = tmp_path / "old.pt"
     torch.save(state, old)
     assert train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, config=TrainConfig(**state["train_config"]),
@@ -147,6 +146,29 @@ def test_checkpoint_from_before_the_shift_and_scale_options_counts_as_without_th
     with pytest.raises(errors.ConfigError, match="other settings"):
         train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, progress=False,
                      config=TrainConfig(**{**state["train_config"], "scale": 0.3}))
+
+
+def test_mirrored_training_on_mirror_image_cameras(tmp_path):
+    from uad_lite.robot.demos import record_demos
+
+    demos = tmp_path / "open"
+    record_demos("open", demos, 1, camera_size=(32, 32), progress=False)  # left and right: mirror images
+    config = TrainConfig(steps=3, warmup=1, mirror=1.0)
+    result = train_policy("open", "oracle", demos_dir=demos, checkpoint=tmp_path / "m.pt", model_config=TINY,
+                          progress=False, config=config)
+    assert result["complete"] and load_checkpoint(tmp_path / "m.pt")["train_config"]["mirror"] == 1.0
+    with pytest.raises(errors.ConfigError, match="other settings"):
+        train_policy("open", "oracle", demos_dir=demos, checkpoint=tmp_path / "m.pt", progress=False,
+                     config=TrainConfig(steps=3, warmup=1))
+
+
+def test_mirroring_needs_mirror_image_cameras(tiny_demos, tmp_path):
+    with pytest.raises(errors.ConfigError, match="cannot be mirrored"):  # insert's cameras look at y = 0.05
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=tmp_path / "m.pt", model_config=TINY,
+                     progress=False, config=TrainConfig(steps=2, mirror=0.5))
+    with pytest.raises(errors.ConfigError, match="share in"):
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=tmp_path / "m.pt", progress=False,
+                     config=TrainConfig(mirror=1.5))
 
 
 def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, monkeypatch):
