@@ -64,6 +64,8 @@ def _add_policy_parsers(rsub, common) -> None:
                    help="augment by scaling each sample's scene about the table by up to this share (default off)")
     t.add_argument("--mirror", type=float, default=None, metavar="SHARE",
                    help="augment by mirroring this share of the samples in the plane y = 0 (default off)")
+    t.add_argument("--visual-votes", action="store_true",
+                   help="add a learned 1x1 projection of the visual channels to every pixel's vote logit (default off)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there, --balanced, if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
@@ -121,12 +123,15 @@ def _train(args) -> int:
         raise ConfigError(f"--scale must be a share in [0, 0.5], got {args.scale}")
     if args.mirror is not None and not 0.0 <= args.mirror <= 1.0:
         raise ConfigError(f"--mirror must be a share in [0, 1], got {args.mirror}")
+    if args.visual_votes and args.obs == "geometry":
+        raise ConfigError("--visual-votes needs a visual channel; the geometry observation has none")
     config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),
                          **({"shift_m": tuple(args.shift)} if args.shift is not None else {}),
                          **({"scale": args.scale} if args.scale is not None else {}),
                          **({"mirror": args.mirror} if args.mirror is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
-                          config=config, progress=not args.json)
+                          config=config, progress=not args.json,
+                          model_config={"visual_votes": True} if args.visual_votes else None)
     if args.json:
         print(json.dumps(result))
     else:

@@ -51,6 +51,7 @@ class PolicyConfig:
     feature_dim: int = 384
     offset_scale_m: float = 0.1
     stem: tuple[int, int] = field(default=(32, 64))
+    visual_votes: bool = False  # add a learned 1x1 projection of the visual channels to each pixel's vote logit
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -95,7 +96,9 @@ class KeyframePolicy(nn.Module):
         self.tcp_out = nn.Linear(c.dim, 4)
         self.action_head = nn.Sequential(nn.Linear(3 * c.dim, 2 * c.dim), nn.GELU(),
                                          nn.Linear(2 * c.dim, 3 * c.rot_bins + 1))
-        for m in (self.out, self.tcp_out):  # start with uniform weights and zero offsets
+        self.vote_prior = nn.Conv2d(VISUAL_CHANNELS[c.obs], 1, 1) if c.visual_votes and VISUAL_CHANNELS[c.obs] else None
+        for m in (self.out, self.tcp_out, *([self.vote_prior] if self.vote_prior else [])):
+            # start with uniform weights and zero offsets
             nn.init.zeros_(m.weight)
             nn.init.zeros_(m.bias)
         low, high = torch.tensor(c.low, dtype=torch.float32), torch.tensor(c.high, dtype=torch.float32)
@@ -146,7 +149,10 @@ class KeyframePolicy(nn.Module):
         y = F.interpolate(grid, size=s2.shape[2:], mode="bilinear", align_corners=False)
         y = self.out(self.up(torch.cat([y, s2], dim=1)))
         y = F.interpolate(y, size=(h, w), mode="bilinear", align_corners=False).unflatten(0, (b, v))
-        logits = y[:, :, 0].masked_fill(~valid, float("-inf"))
+        logits = y[:, :, 0]
+        if self.vote_prior is not None:  # a direct path from what a pixel shows to how much its vote counts
+            logits = logits + self.vote_prior(visual.flatten(0, 1)).unflatten(0, (b, v))[:, :, 0]
+        logits = logits.masked_fill(~valid, float("-inf"))
         votes = self.denormalise(geom[:, :, 1:4], 2) + c.offset_scale_m * y[:, :, 1:4]
         tcp = self.tcp_out(p_out)
         tcp_vote = self.denormalise(proprio[:, :3], 1) + c.offset_scale_m * tcp[:, 1:]

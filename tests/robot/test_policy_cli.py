@@ -16,6 +16,7 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--shift", "0.05", "0.05", "-0.01"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--scale", "0.8"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--mirror", "1.5"],
+    ["robot", "train", "--task", "pour", "--obs", "geometry", "--visual-votes"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--seed", "-1"],
     ["robot", "eval", "--task", "stack", "--obs", "rgb"],
     ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],
@@ -40,6 +41,17 @@ def test_missing_required_argument_exits_2(capsys):
     with pytest.raises(SystemExit) as e:
         main(["robot", "eval", "--task", "pour", "--setting", "pose"])
     assert e.value.code == 2 and capsys.readouterr().err.count("\n") == 1
+
+
+def test_train_with_visual_votes(tiny_demos, capsys, tmp_path):  # noqa: F811
+    from uad_lite.robot.policy.train import load_checkpoint
+
+    ckpt = tmp_path / "votes.pt"
+    assert main(["robot", "train", "--task", "insert", "--obs", "oracle", "--demos", str(tiny_demos), "--checkpoint",
+                 str(ckpt), "--steps", "2", "--visual-votes", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["complete"]
+    state = load_checkpoint(ckpt)
+    assert state["model_config"]["visual_votes"] and "vote_prior.weight" in state["model"]
 
 
 def test_eval_prints_json(tiny_checkpoint, capsys, tmp_path):  # noqa: F811

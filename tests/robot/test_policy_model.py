@@ -61,6 +61,26 @@ def test_position_is_a_weighted_vote_of_valid_points_and_the_tcp():
     torch.testing.assert_close(out["pos"], (out["weights"][..., None] * out["votes"]).sum(1))
 
 
+def test_visual_votes_add_a_projection_of_the_visual_channels_to_the_vote_logits():
+    plain = tiny_policy("oracle")
+    torch.manual_seed(0)
+    votes = KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "visual_votes": True}))
+    visual, geom, valid, proprio, step = batch(plain)
+    before = plain(visual, geom, valid, proprio, step)
+    torch.testing.assert_close(votes(visual, geom, valid, proprio, step)["pos"], before["pos"])  # starts at zero
+    with torch.no_grad():
+        votes.vote_prior.weight.fill_(3.0)
+    after = votes(visual, geom, valid, proprio, step)
+    # Each pixel's weight is multiplied by exp(3 * its mask value), renormalised over the candidates.
+    ratio = after["weights"] / before["weights"]
+    pixel = torch.cat([visual[:, :, 0].flatten(1), torch.zeros(3, 1)], dim=1)
+    expect = torch.exp(3 * pixel)
+    expect = expect / (expect * before["weights"]).sum(1, keepdim=True)
+    seen = before["weights"] > 0
+    torch.testing.assert_close(ratio[seen], expect[seen], rtol=1e-4, atol=1e-5)
+    assert KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "obs": "geometry", "visual_votes": True})).vote_prior is None
+
+
 def test_random_shift_moves_every_vote_with_the_target():
     p = tiny_policy()
     visual, geom, valid, proprio, step = batch(p)
