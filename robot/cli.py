@@ -121,8 +121,6 @@ def _train(args) -> int:
         raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
     if args.scale is not None and not 0.0 <= args.scale <= 0.5:
         raise ConfigError(f"--scale must be a share in [0, 0.5], got {args.scale}")
-    if args.mirror is not None and not 0.0 <= args.mirror <= 1.0:
-        raise ConfigError(f"--mirror must be a share in [0, 1], got {args.mirror}")
     if args.visual_votes and args.obs == "geometry":
         raise ConfigError("--visual-votes needs a visual channel; the geometry observation has none")
     config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),

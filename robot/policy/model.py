@@ -97,8 +97,9 @@ class KeyframePolicy(nn.Module):
         self.action_head = nn.Sequential(nn.Linear(3 * c.dim, 2 * c.dim), nn.GELU(),
                                          nn.Linear(2 * c.dim, 3 * c.rot_bins + 1))
         self.vote_prior = nn.Conv2d(VISUAL_CHANNELS[c.obs], 1, 1) if c.visual_votes and VISUAL_CHANNELS[c.obs] else None
-        for m in (self.out, self.tcp_out, *([self.vote_prior] if self.vote_prior else [])):
-            # start with uniform weights and zero offsets
+        for m in (self.out, self.tcp_out, self.vote_prior):  # start with uniform weights and zero offsets
+            if m is None:
+                continue
             nn.init.zeros_(m.weight)
             nn.init.zeros_(m.bias)
         low, high = torch.tensor(c.low, dtype=torch.float32), torch.tensor(c.high, dtype=torch.float32)
