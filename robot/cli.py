@@ -1,5 +1,5 @@
-"""``uad-lite robot demos|expert|render|train|eval|study``: expert demonstrations, success rates, animations,
-and the keyframe policies (train, evaluate, the generalisation study).
+"""``uad-lite robot demos|expert|render|train|eval|maps|study``: expert demonstrations, success rates, animations,
+the keyframe policies (train, evaluate, the generalisation study) and the quality of their affordance maps.
 
 Light at import time: the simulator is imported only when a command runs.
 """
@@ -85,6 +85,14 @@ def _add_policy_parsers(rsub, common) -> None:
     e.add_argument("--json", action="store_true", help="print a JSON object with success_rate and outcomes")
     e.set_defaults(func=_eval)
 
+    m = rsub.add_parser("maps", help="how well a bundle's affordance maps single out each step's part (no policy)")
+    common(m)
+    m.add_argument("--scenes", type=int, default=6, help="seeded scenes (the evaluation's episode seeds; default 6)")
+    m.add_argument("--bundle", type=Path, help="uad-lite bundle (default: the default bundle)")
+    m.add_argument("--sheet", type=Path, help="also save the first scene's images, part masks and maps here (PNG)")
+    m.add_argument("--json", action="store_true", help="print the result as JSON")
+    m.set_defaults(func=_maps)
+
     s = rsub.add_parser("study", help="train every policy and evaluate it in every setting; table and bar chart")
     s.add_argument("--tasks", nargs="+", default=None, help="default: pour open insert")
     s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle geometry")
@@ -153,6 +161,15 @@ def _eval(args) -> int:
     else:
         print(f"{args.task}/{args.setting}/{args.obs}: policy success {result['success_rate']:.0%} over "
               f"{args.trials} episodes (seeds {args.seed}..{args.seed + args.trials - 1})")
+    return 0
+
+
+def _maps(args) -> int:
+    from .policy.map_quality import format_table, map_quality
+
+    result = map_quality(args.task, args.setting, scenes=args.scenes, seed=args.seed, bundle=args.bundle,
+                         sheet=args.sheet, progress=not args.json)
+    print(json.dumps(result) if args.json else format_table(result), end="\n" if args.json else "")
     return 0
 
 
