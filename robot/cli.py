@@ -205,9 +205,7 @@ def _check(args) -> None:
     """Reject an unknown task or setting before any simulator is built."""
     from .tasks import get_task
 
-    task = get_task(args.task)
-    if args.setting not in task.settings:
-        raise ConfigError(f"task {args.task!r} has no setting {args.setting!r}; choose from {', '.join(task.settings)}")
+    get_task(args.task).check_setting(args.setting)
 
 
 def _demos(args) -> int:

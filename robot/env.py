@@ -47,9 +47,7 @@ class PandaTaskEnv(gym.Env):
 
         self._mj = mujoco
         self.task = get_task(task)
-        if setting not in self.task.settings:
-            raise errors.ConfigError(f"task {self.task.name!r} has no setting {setting!r}; "
-                                     f"choose from {', '.join(self.task.settings)}")
+        self.task.check_setting(setting)
         if render_mode not in (None, "rgb_array"):
             raise errors.ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if (part_masks or robot_masks) and camera_size is None:

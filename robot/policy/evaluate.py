@@ -134,9 +134,7 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
     from .. import make
     from ..tasks import get_task
 
-    task_def = get_task(task)
-    if setting not in task_def.settings:
-        raise errors.ConfigError(f"task {task!r} has no setting {setting!r}; choose from {', '.join(task_def.settings)}")
+    get_task(task).check_setting(setting)
     check_observation(obs)
     if trials < 1:
         raise errors.ConfigError(f"trials must be at least 1, got {trials}")

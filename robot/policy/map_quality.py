@@ -56,8 +56,7 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
     from ..tasks import get_task
 
     task_def = get_task(task)
-    if setting not in task_def.settings:
-        raise errors.ConfigError(f"task {task!r} has no setting {setting!r}; choose from {', '.join(task_def.settings)}")
+    task_def.check_setting(setting)
     if scenes < 1:
         raise errors.ConfigError(f"scenes must be at least 1, got {scenes}")
     if sheet is not None and Path(sheet).suffix.lower() != ".png":

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
+from ... import errors
 from .. import SETTINGS
 from ..cameras import CameraSpec
 from ..controller import Workspace
@@ -50,6 +51,13 @@ class Task:
     workspace: Workspace = Workspace()
     max_keyframes: int = 10
     arrangements: int = 1  # discrete layouts `randomize` chooses among (which object stands in which slot)
+
+    def check_setting(self, setting: str) -> str:
+        """`setting`, if this task has it; otherwise `ConfigError`."""
+        if setting not in self.settings:
+            raise errors.ConfigError(f"task {self.name!r} has no setting {setting!r}; "
+                                     f"choose from {', '.join(self.settings)}")
+        return setting
 
     def build(self, spec, setting: str) -> Scene:
         """Add this setting's objects to `spec`; return them with the steps."""
