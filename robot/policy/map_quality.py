@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ... import errors, metrics
-from .observations import CAMERA_SIZE, BackboneViews, bundle_fingerprint, geometry_channels, object_mask
+from .observations import (CAMERA_SIZE, BackboneViews, affordance_channel, bundle_summary, geometry_channels,
+                           object_mask)
 
 TOP_FRACTION = 0.05
 SCORES = ("auc", "top_precision", "peak_hit", "chance")
@@ -40,12 +41,11 @@ def score_map(affordance: np.ndarray, part: np.ndarray, objects: np.ndarray) -> 
 
 
 def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=None, threads: int = 1,
-                sheet: Path | None = None, progress: bool = False,
-                camera_size: tuple[int, int] = CAMERA_SIZE) -> dict:
+                sheet: Path | None = None, progress: bool = False) -> dict:
     """Mean scores (see the module docstring) of the maps of each step's instruction over `scenes` scenes of
     `task` in `setting` (episode seeds `seed` ..). With `sheet`, a PNG of the first scene: per step a row of
-    camera images with the part tinted red and a row of the maps (each step scaled to its maximum, as the
-    policy sees them).
+    camera images with the part tinted red and a row of the maps as the policy sees them (robot and
+    out-of-workspace pixels cleared, each step scaled to its maximum).
 
     Returns ``{"task", "setting", "scenes", "seed", "bundle", "steps": [{"instruction", "part", "scored",
     "auc", "top_precision", "peak_hit", "chance"}, ...]}``.
@@ -63,7 +63,7 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
         raise errors.ConfigError(f"the sheet is written as a PNG: give a .png path, got {sheet}")
     model = uad_lite.load(bundle, num_threads=threads)
     views = BackboneViews(model)
-    env = make(task, setting, camera_size=camera_size, robot_masks=True)
+    env = make(task, setting, camera_size=CAMERA_SIZE, robot_masks=True)
     steps = list(dict.fromkeys(env.scene.steps))  # each distinct (instruction, part) once
     scores = {step: [] for step in steps}
     rows = []
@@ -78,7 +78,8 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
             cams = [obs["cameras"][c] for c in env.camera_names]
             rgb, depth, xyz = (np.stack([c[k] for c in cams]) for k in ("rgb", "depth", "xyz"))
             _, valid = geometry_channels(depth, xyz, task_def.workspace.low, task_def.workspace.high)
-            objects = object_mask(valid, np.stack([c["robot_mask"] for c in cams]).astype(bool))
+            robot = np.stack([c["robot_mask"] for c in cams]).astype(bool)
+            objects = object_mask(valid, robot)
             for step in steps:
                 part = np.stack(list(env.part_masks(step.part).values()))
                 affordance = views.affordance(rgb, objects, xyz, step.instruction)
@@ -86,8 +87,7 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
                 if score is not None:
                     scores[step].append(score)
                 if sheet is not None and s == seed:
-                    shown = np.where(objects, affordance, 0.0)
-                    shown = shown / max(float(shown.max()), 1e-6)
+                    shown = (affordance_channel(affordance, robot, valid)[:, 0] + 1.0) / 2.0
                     rows.append((rgb, part & objects, shown))
             if bar is not None:
                 bar.update(1)
@@ -103,8 +103,7 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
         mean = {k: (round(float(np.mean([g[k] for g in got])), 3) if got else None) for k in SCORES}
         out_steps.append({"instruction": step.instruction, "part": step.part, "scored": len(got), **mean})
     return {"task": task, "setting": setting, "scenes": scenes, "seed": seed,
-            "bundle": {"name": model.bundle.name, "path": str(model.bundle.path),
-                       "fingerprint": bundle_fingerprint(model.bundle)},
+            "bundle": bundle_summary(model.bundle),
             "steps": out_steps}
 
 

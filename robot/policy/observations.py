@@ -93,6 +93,11 @@ def bundle_fingerprint(bundle, obs: str = "affordance") -> str:
     return hashlib.sha256(json.dumps([files, m["preprocess"]], sort_keys=True).encode()).hexdigest()[:12]
 
 
+def bundle_summary(bundle, obs: str = "affordance") -> dict:
+    """``{"name", "path", "fingerprint"}`` of a bundle, as checkpoints and reports record it."""
+    return {"name": bundle.name, "path": str(bundle.path), "fingerprint": bundle_fingerprint(bundle, obs)}
+
+
 def object_boxes(objects: np.ndarray, points: np.ndarray) -> list[tuple[int, int, int]]:
     """Square crops ``(top, left, side)`` around each object in one image, each with the object's longest side
     filling `CROP_FILL` of it (boxes may reach past the image).

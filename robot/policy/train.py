@@ -20,7 +20,7 @@ from ... import errors
 from ..cameras import mirror_order
 from . import check_observation, default_checkpoint, default_demos_dir
 from .data import EULER
-from .observations import CAMERA_SIZE, OBSERVATION_VERSIONS, bundle_fingerprint
+from .observations import CAMERA_SIZE, OBSERVATION_VERSIONS, bundle_fingerprint, bundle_summary
 
 
 @dataclass
@@ -283,8 +283,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     meta = {"task": task, "obs": obs, "obs_version": OBSERVATION_VERSIONS[obs], "cameras": data.cameras,
             "samples": len(data), "episodes": sorted({int(e) for e in data.episode}), "demos_dir": str(demos_dir),
             "demos_digest": digest,
-            "bundle": ({"name": uad_model.bundle.name, "path": str(uad_model.bundle.path),
-                        "fingerprint": bundle_fingerprint(uad_model.bundle, obs)} if uad_model else None),
+            "bundle": bundle_summary(uad_model.bundle, obs) if uad_model else None,
             "feature_s": round(data_s, 1)}
 
     def snapshot(step: int, complete: bool) -> dict:
