@@ -22,8 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import errors, metrics
-from .observations import (CAMERA_SIZE, BackboneViews, affordance_channel, bundle_summary, geometry_channels,
-                           object_mask)
+from .observations import CAMERA_SIZE, BackboneViews, affordance_channel, bundle_summary, camera_arrays, object_mask
 
 TOP_FRACTION = 0.05
 SCORES = ("auc", "top_precision", "peak_hit", "chance")
@@ -75,10 +74,8 @@ def map_quality(task: str, setting: str, scenes: int = 6, seed: int = 0, bundle=
     try:
         for s in range(seed, seed + scenes):
             obs, _ = env.reset(seed=s)
-            cams = [obs["cameras"][c] for c in env.camera_names]
-            rgb, depth, xyz = (np.stack([c[k] for c in cams]) for k in ("rgb", "depth", "xyz"))
-            _, valid = geometry_channels(depth, xyz, task_def.workspace.low, task_def.workspace.high)
-            robot = np.stack([c["robot_mask"] for c in cams]).astype(bool)
+            rgb, xyz, _, valid, robot = camera_arrays(obs, env.camera_names, task_def.workspace.low,
+                                                      task_def.workspace.high)
             objects = object_mask(valid, robot)
             for step in steps:
                 part = np.stack(list(env.part_masks(step.part).values()))
@@ -123,7 +120,8 @@ def _save_sheet(rows: list, path: Path) -> None:
 def format_table(result: dict) -> str:
     """A Markdown table of one `map_quality` result, a row per step."""
     lines = [f"{result['task']} / {result['setting']} ({result['scenes']} scenes, bundle {result['bundle']['name']})",
-             "", "| instruction | scenes | AUC | top 5 % on part | peak on part | chance |", "|---|---|---|---|---|---|"]
+             "", "| instruction | scenes | AUC | top 5 % on part | peak on part | chance |",
+             "|---|---|---|---|---|---|"]
     for s in result["steps"]:
         cells = ["-" if s[k] is None else f"{s[k]:.2f}" for k in SCORES]
         lines.append(f"| {s['instruction']} | {s['scored']} | " + " | ".join(cells) + " |")

@@ -207,6 +207,16 @@ def visual_input(obs: str, rgb=None, part_mask=None, affordance=None, dinov2=Non
     raise errors.ConfigError(f"unknown observation {obs!r}")
 
 
+def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
+    """An environment observation's `cameras`, stacked: rgb (V, H, W, 3), xyz (V, H, W, 3), the geometry channels
+    and workspace mask of `geometry_channels`, and the robot mask (V, H, W) bool, None unless rendered."""
+    cams = [observation["cameras"][c] for c in cameras]
+    rgb, depth, xyz = (np.stack([c[k] for c in cams]) for k in ("rgb", "depth", "xyz"))
+    geom, valid = geometry_channels(depth, xyz, low, high)
+    robot = np.stack([c["robot_mask"] for c in cams]).astype(bool) if "robot_mask" in cams[0] else None
+    return rgb, xyz, geom, valid, robot
+
+
 class ObservationEncoder:
     """Turns an environment observation into the model's inputs (a batch of one), for rollouts."""
 
@@ -217,21 +227,16 @@ class ObservationEncoder:
         self.backbone = BackboneViews(model) if model is not None else None
 
     def __call__(self, observation: dict) -> dict[str, np.ndarray]:
-        cams = observation["cameras"]
-        rgb = np.stack([cams[c]["rgb"] for c in self.cameras])
-        depth = np.stack([cams[c]["depth"] for c in self.cameras])
-        xyz = np.stack([cams[c]["xyz"] for c in self.cameras])
-        geom, valid = geometry_channels(depth, xyz, self.low, self.high)
+        rgb, xyz, geom, valid, robot = camera_arrays(observation, self.cameras, self.low, self.high)
         extra = {}
         if self.obs == "oracle":
-            extra["part_mask"] = np.stack([cams[c]["part_mask"] for c in self.cameras]).astype(bool)
+            extra["part_mask"] = np.stack([observation["cameras"][c]["part_mask"] for c in self.cameras]).astype(bool)
         elif self.obs == "dinov2":
             extra["dinov2"] = self.backbone.dinov2(rgb)
         elif self.obs == "affordance":
-            if "robot_mask" not in cams[self.cameras[0]]:
+            if robot is None:
                 raise errors.ConfigError("the affordance observation needs the robot's pixels: make the environment "
                                          "with robot_masks=True")
-            robot = np.stack([cams[c]["robot_mask"] for c in self.cameras]).astype(bool)
             aff = self.backbone.affordance(rgb, object_mask(valid, robot), xyz, observation["instruction"])
             extra.update(affordance=aff, robot_mask=robot, valid=valid)
         return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": valid[None],
