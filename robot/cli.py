@@ -66,6 +66,11 @@ def _add_policy_parsers(rsub, common) -> None:
                    help="augment by mirroring this share of the samples in the plane y = 0 (default off)")
     t.add_argument("--visual-votes", action="store_true",
                    help="add a learned 1x1 projection of the visual channels to every pixel's vote logit (default off)")
+    t.add_argument("--height-votes", action="store_true",
+                   help="each pixel votes for a multiple of its own height above the table, not its height plus an "
+                        "offset (default off)")
+    t.add_argument("--no-robot-votes", action="store_true",
+                   help="only the scene's pixels vote for the keyframe, not the robot's own (default: both)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there, --balanced, if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
@@ -137,7 +142,9 @@ def _train(args) -> int:
                          **({"mirror": args.mirror} if args.mirror is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, progress=not args.json,
-                          model_config={"visual_votes": True} if args.visual_votes else None)
+                          model_config={**{k: True for k, on in (("visual_votes", args.visual_votes),
+                                                                 ("height_votes", args.height_votes)) if on},
+                                        **({"robot_votes": False} if args.no_robot_votes else {})} or None)
     if args.json:
         print(json.dumps(result))
     else:

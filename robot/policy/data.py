@@ -140,11 +140,12 @@ def rotation_target(proprio: np.ndarray, action: np.ndarray) -> np.ndarray:
 
 
 def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path | None = None,
-               progress: bool = True) -> DemoSet:
+               progress: bool = True, robot_votes: bool = True) -> DemoSet:
     """Every keyframe of the episodes in `demos_dir` as samples for observation type `obs`.
 
     `model` (a uad-lite `Model`) is needed for ``affordance`` and ``dinov2``; `cache_dir` is where their maps
-    and features are cached (default: `feature_cache_dir`).
+    and features are cached (default: `feature_cache_dir`). Without `robot_votes`, `valid` (the pixels that
+    vote) leaves out the robot's pixels (`PolicyConfig.robot_votes`).
     """
     files = episode_files(demos_dir)
     backbone = None
@@ -164,7 +165,7 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
             elif names != cameras:
                 raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
             rgb, masks = d["rgb"], d["part_mask"]
-            robot = _robot_mask(d, f) if obs == "affordance" else None
+            robot = _robot_mask(d, f) if obs == "affordance" or not robot_votes else None
             geoms, valids, _ = episode_geometry(d, low, high)
             proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
         for k in range(len(action)):
@@ -175,7 +176,7 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
             vis = visual_input(obs, rgb=rgb[k], part_mask=masks[k], **extra)
             parts["visual"].append(vis.astype(np.float16) if obs == "dinov2" else vis)
             parts["geom"].append(geom)
-            parts["valid"].append(valid)
+            parts["valid"].append(valid if robot_votes else object_mask(valid, robot[k]))
             parts["proprio"].append(proprio_features(proprio[k], low, high))
             parts["step"].append(k)
             parts["target_pos"].append(action[k, :3].astype(np.float32))

@@ -56,7 +56,8 @@ class PolicyAgent:
                     f"{state['bundle']['path']} (fingerprint {state['bundle']['fingerprint']}), not on "
                     f"{uad_model.bundle.path}: pass that bundle or retrain")
             self.summary["bundle"] = state["bundle"]
-        self.encoder = ObservationEncoder(self.obs, self.cameras, self.config.low, self.config.high, uad_model)
+        self.encoder = ObservationEncoder(self.obs, self.cameras, self.config.low, self.config.high, uad_model,
+                                          robot_votes=self.config.robot_votes)
         self._torch = torch
 
     @property
@@ -149,7 +150,7 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
         if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
             done = {o["seed"]: o for o in previous["outcomes"]}
     env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle",
-               robot_masks=obs == "affordance")
+               robot_masks=obs == "affordance" or not agent.config.robot_votes)
     seeds = range(seed, seed + trials)
     bar = None
     if progress:

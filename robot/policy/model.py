@@ -11,7 +11,10 @@ encoder. Then:
   of every camera that lies inside the workspace plus the current TCP position (logit and offset from the
   proprioception token), of that point's world xyz plus its offset. Each candidate votes for a point next to
   itself, so the prediction moves with the objects in the scene: this is what lets 10 demonstrations cover new
-  poses (regressing coordinates from a pooled vector memorises the training layouts instead).
+  poses (regressing coordinates from a pooled vector memorises the training layouts instead). With
+  `height_votes` a pixel's vote height is a learned multiple of its own height above the table (z = 0) instead
+  of its height plus an offset, so that predicted heights scale with the objects' sizes. Without `robot_votes`
+  the robot's own pixels do not vote (they stay in the input), so the keyframe is voted from the scene or the TCP.
 - **rotation**: the keyframe's rotation relative to the current TCP rotation, as three Euler angles, each a
   classification over `rot_bins` bins (as in RVT; bins pick one of several demonstrated rotations instead of
   averaging them), read from the proprioception token and the mean and max of the camera tokens;
@@ -52,6 +55,8 @@ class PolicyConfig:
     offset_scale_m: float = 0.1
     stem: tuple[int, int] = field(default=(32, 64))
     visual_votes: bool = False  # add a learned 1x1 projection of the visual channels to each pixel's vote logit
+    height_votes: bool = False  # a pixel votes for a height that is a learned multiple of its own (table: z = 0)
+    robot_votes: bool = True  # the robot's own pixels vote too (False: only the scene's; inputs keep them)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -154,7 +159,10 @@ class KeyframePolicy(nn.Module):
         if self.vote_prior is not None:  # a direct path from what a pixel shows to how much its vote counts
             logits = logits + self.vote_prior(visual.flatten(0, 1)).unflatten(0, (b, v))[:, :, 0]
         logits = logits.masked_fill(~valid, float("-inf"))
-        votes = self.denormalise(geom[:, :, 1:4], 2) + c.offset_scale_m * y[:, :, 1:4]
+        points = self.denormalise(geom[:, :, 1:4], 2)
+        votes = points + c.offset_scale_m * y[:, :, 1:4]
+        if c.height_votes:  # heights scale with the object: a twice as thick object is grasped twice as high
+            votes = torch.cat([votes[:, :, :2], points[:, :, 2:] * torch.exp(y[:, :, 3:4].clamp(-4, 4))], dim=2)
         tcp = self.tcp_out(p_out)
         tcp_vote = self.denormalise(proprio[:, :3], 1) + c.offset_scale_m * tcp[:, 1:]
         all_logits = torch.cat([logits.flatten(1), tcp[:, :1]], dim=1)

@@ -220,25 +220,27 @@ def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
 class ObservationEncoder:
     """Turns an environment observation into the model's inputs (a batch of one), for rollouts."""
 
-    def __init__(self, obs: str, camera_names: list[str], low, high, model=None):
+    def __init__(self, obs: str, camera_names: list[str], low, high, model=None, robot_votes: bool = True):
         if obs in ("affordance", "dinov2") and model is None:
             raise errors.ConfigError(f"the {obs} observation needs a uad-lite model (bundle)")
         self.obs, self.cameras, self.low, self.high = obs, list(camera_names), low, high
+        self.robot_votes = robot_votes
         self.backbone = BackboneViews(model) if model is not None else None
 
     def __call__(self, observation: dict) -> dict[str, np.ndarray]:
         rgb, xyz, geom, valid, robot = camera_arrays(observation, self.cameras, self.low, self.high)
+        if robot is None and (self.obs == "affordance" or not self.robot_votes):
+            raise errors.ConfigError(f"the {self.obs} policy needs the robot's pixels: make the environment "
+                                     "with robot_masks=True")
         extra = {}
         if self.obs == "oracle":
             extra["part_mask"] = np.stack([observation["cameras"][c]["part_mask"] for c in self.cameras]).astype(bool)
         elif self.obs == "dinov2":
             extra["dinov2"] = self.backbone.dinov2(rgb)
         elif self.obs == "affordance":
-            if robot is None:
-                raise errors.ConfigError("the affordance observation needs the robot's pixels: make the environment "
-                                         "with robot_masks=True")
             aff = self.backbone.affordance(rgb, object_mask(valid, robot), xyz, observation["instruction"])
             extra.update(affordance=aff, robot_mask=robot, valid=valid)
-        return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": valid[None],
+        votes = valid if self.robot_votes else object_mask(valid, robot)
+        return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": votes[None],
                 "proprio": proprio_features(observation["proprio"], self.low, self.high)[None],
                 "step": np.array([int(observation["step"])])}

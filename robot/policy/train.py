@@ -214,6 +214,9 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
         raise errors.ConfigError(f"steps and batch size must be at least 1, got {config.steps}, {config.batch_size}")
     if not 0.0 <= config.mirror <= 1.0:
         raise errors.ConfigError(f"mirror must be a share in [0, 1], got {config.mirror}")
+    if (model_config or {}).get("height_votes") and config.shift_m[2] > 0:
+        raise errors.ConfigError("height votes are multiples of heights above the table; a vertical shift moves "
+                                 "the table: use a shift of 0 in z with them")
     task_def = get_task(task)
     low, high = task_def.workspace.low, task_def.workspace.high
     camera_names = [c.name for c in task_def.cameras]
@@ -250,7 +253,8 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
             raise errors.ConfigError(f"{checkpoint} was started with another bundle ({state['bundle']['name']}); "
                                      f"delete it or pass that bundle")
     t_data = time.perf_counter()
-    data = load_demos(demos_dir, obs, low, high, model=uad_model, progress=progress)
+    data = load_demos(demos_dir, obs, low, high, model=uad_model, progress=progress,
+                      robot_votes=(model_config or {}).get("robot_votes", True))
     data_s = time.perf_counter() - t_data
     if mirror is not None and data.cameras != camera_names:
         raise errors.DatasetError(f"the demonstrations in {demos_dir} have cameras {data.cameras}, {task} has "

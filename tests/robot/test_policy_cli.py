@@ -17,6 +17,7 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--scale", "0.8"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--mirror", "1.5"],
     ["robot", "train", "--task", "pour", "--obs", "geometry", "--visual-votes"],
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--height-votes", "--shift", "0.05", "0.05", "0.02"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--seed", "-1"],
     ["robot", "eval", "--task", "stack", "--obs", "rgb"],
     ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],
@@ -56,6 +57,22 @@ def test_train_with_visual_votes(tiny_demos, capsys, tmp_path):  # noqa: F811
     assert json.loads(capsys.readouterr().out)["complete"]
     state = load_checkpoint(ckpt)
     assert state["model_config"]["visual_votes"] and "vote_prior.weight" in state["model"]
+    assert not state["model_config"]["height_votes"]
+
+
+def test_train_and_eval_with_height_votes_and_no_robot_votes(tiny_demos, capsys, tmp_path):  # noqa: F811
+    from uad_lite.robot.policy.train import load_checkpoint
+
+    ckpt = tmp_path / "heights.pt"
+    assert main(["robot", "train", "--task", "insert", "--obs", "geometry", "--demos", str(tiny_demos), "--checkpoint",
+                 str(ckpt), "--steps", "2", "--height-votes", "--no-robot-votes", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["complete"]
+    config = load_checkpoint(ckpt)["model_config"]
+    assert config["height_votes"] and not config["robot_votes"] and not config["visual_votes"]
+    # Evaluation renders the robot's pixels for such a policy (the geometry observation alone would not).
+    assert main(["robot", "eval", "--task", "insert", "--setting", "pose", "--obs", "geometry", "--trials", "1",
+                 "--checkpoint", str(ckpt), "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["outcomes"]) == 1
 
 
 def test_eval_prints_json(tiny_checkpoint, capsys, tmp_path):  # noqa: F811

@@ -81,6 +81,25 @@ def test_visual_votes_add_a_projection_of_the_visual_channels_to_the_vote_logits
     assert KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "obs": "geometry", "visual_votes": True})).vote_prior is None
 
 
+def test_height_votes_scale_each_pixels_height_and_keep_its_xy_offset():
+    plain = tiny_policy("oracle")
+    torch.manual_seed(0)
+    tall = KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "height_votes": True}))
+    tall.load_state_dict(plain.state_dict())
+    visual, geom, valid, proprio, step = batch(plain)
+    torch.testing.assert_close(tall(visual, geom, valid, proprio, step)["votes"],
+                               plain(visual, geom, valid, proprio, step)["votes"])  # untrained: a vote is its point
+    with torch.no_grad():
+        for m in (plain, tall):
+            m.out.bias.copy_(torch.tensor([0.0, 0.1, -0.2, math.log(0.5)]))  # offsets 1 / -2 cm; z factor 0.5
+    xyz = plain.denormalise(geom[:, :, 1:4], 2).permute(0, 1, 3, 4, 2).reshape(3, -1, 3)
+    votes, before = (m(visual, geom, valid, proprio, step)["votes"] for m in (tall, plain))
+    torch.testing.assert_close(votes[:, :-1, :2], xyz[..., :2] + torch.tensor([0.01, -0.02]))
+    torch.testing.assert_close(votes[:, :-1, 2], 0.5 * xyz[..., 2])  # 2 cm up votes for 1 cm, 4 cm up for 2 cm
+    torch.testing.assert_close(before[:, :-1, 2], xyz[..., 2] + plain.config.offset_scale_m * math.log(0.5))
+    torch.testing.assert_close(votes[:, -1], before[:, -1])  # the TCP's vote keeps its offset
+
+
 def test_random_shift_moves_every_vote_with_the_target():
     p = tiny_policy()
     visual, geom, valid, proprio, step = batch(p)

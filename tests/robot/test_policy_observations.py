@@ -131,6 +131,21 @@ def test_encoder_on_a_real_observation(insert_cam_env):
         ObservationEncoder("affordance", insert_cam_env.camera_names, ws.low, ws.high)
 
 
+def test_without_robot_votes_the_robots_pixels_do_not_vote(insert_cam_env):
+    obs, _ = insert_cam_env.reset(seed=3)
+    ws, names = insert_cam_env.task.workspace, insert_cam_env.camera_names
+    both = ObservationEncoder("oracle", names, ws.low, ws.high)(obs)
+    scene = ObservationEncoder("oracle", names, ws.low, ws.high, robot_votes=False)(obs)
+    robot = np.stack([obs["cameras"][c]["robot_mask"] for c in names]).astype(bool)
+    assert (both["valid"][0] & robot).any() and not (scene["valid"][0] & robot).any()
+    assert (scene["valid"] <= both["valid"]).all() and scene["valid"].any()
+    np.testing.assert_array_equal(scene["geom"], both["geom"])  # the robot stays in the input
+    for view in obs["cameras"].values():
+        del view["robot_mask"]
+    with pytest.raises(errors.ConfigError, match="robot_masks=True"):
+        ObservationEncoder("oracle", names, ws.low, ws.high, robot_votes=False)(obs)
+
+
 def test_affordance_encoder_clears_the_robot(tiny_bundle):
     import uad_lite
     from uad_lite.robot import make

@@ -46,6 +46,9 @@ def test_demo_samples(tiny_demos):
     assert data.step[0] == 0 and data.target_grip[:2].tolist() == [0.0, 1.0]  # reach open, grasp closed
     np.testing.assert_allclose(data.target_rot[1], 0, atol=2e-3)  # the grasp keeps the rotation (tracking error)
     assert data.cameras == ["front", "left", "right"]
+    scene = load_demos(tiny_demos, "oracle", INSERT_LOW, INSERT_HIGH, progress=False, robot_votes=False)
+    assert (scene.valid <= data.valid).all() and scene.valid.sum() < data.valid.sum()  # the arm's pixels left out
+    np.testing.assert_array_equal(scene.geom, data.geom)
 
 
 def test_training_reduces_the_loss(tiny_checkpoint):
