@@ -142,9 +142,8 @@ def _train(args) -> int:
                          **({"mirror": args.mirror} if args.mirror is not None else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, progress=not args.json,
-                          model_config={**{k: True for k, on in (("visual_votes", args.visual_votes),
-                                                                 ("height_votes", args.height_votes)) if on},
-                                        **({"robot_votes": False} if args.no_robot_votes else {})} or None)
+                          model_config={"visual_votes": args.visual_votes, "height_votes": args.height_votes,
+                                        "robot_votes": not args.no_robot_votes})
     if args.json:
         print(json.dumps(result))
     else:

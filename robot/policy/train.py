@@ -264,6 +264,9 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     cfg = PolicyConfig(obs=obs, views=len(data.cameras), low=tuple(low), high=tuple(high),
                        max_steps=task_def.max_keyframes + 1, image_size=tuple(data.geom.shape[-2:]),
                        **({"feature_dim": data.visual.shape[2]} if obs == "dinov2" else {}), **(model_config or {}))
+    if state is not None and PolicyConfig.from_dict(state["model_config"]) != cfg:
+        raise errors.ConfigError(f"{checkpoint} was started with another model ({state['model_config']}); "
+                                 f"delete it or give another --checkpoint")
     policy = KeyframePolicy(cfg)
     if obs == "dinov2":
         f = torch.from_numpy(data.visual.astype(np.float32)).transpose(0, 2).flatten(1)  # (C, everything else)

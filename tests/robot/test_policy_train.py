@@ -105,6 +105,9 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     assert not partial["complete"] and 0 < partial["step"] < 40
     with pytest.raises(errors.ConfigError, match="unfinished"):
         PolicyAgent(killed)
+    with pytest.raises(errors.ConfigError, match="another model"):  # resuming with other model options
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, progress=False,
+                     model_config={**TINY, "robot_votes": False}, config=TrainConfig(**config))
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, model_config=TINY, progress=False,
                  config=TrainConfig(**config))
     a, b = load_checkpoint(whole), load_checkpoint(killed)
