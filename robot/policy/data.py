@@ -21,7 +21,7 @@ from ..cameras import depth_to_world
 from ..demos import atomic_save_npz, episode_arrangement
 from . import robot_home
 from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_VERSIONS, BackboneViews, bundle_fingerprint, \
-    geometry_channels, object_mask, proprio_features, rotation_matrix, visual_input
+    geometry_channels, needs_robot_mask, object_mask, proprio_features, rotation_matrix, visual_input
 
 EULER = "yxz"  # for the demos' rotation changes the middle angle stays within 14 degrees: far from gimbal lock
 
@@ -165,7 +165,7 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
             elif names != cameras:
                 raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
             rgb, masks = d["rgb"], d["part_mask"]
-            robot = _robot_mask(d, f) if obs == "affordance" or not robot_votes else None
+            robot = _robot_mask(d, f) if needs_robot_mask(obs, robot_votes) else None
             geoms, valids, _ = episode_geometry(d, low, high)
             proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
         for k in range(len(action)):

@@ -19,7 +19,7 @@ import numpy as np
 
 from ... import errors
 from . import check_observation, default_checkpoint
-from .observations import ObservationEncoder, bundle_fingerprint
+from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask
 from .train import check_observation_version, load_checkpoint
 
 
@@ -150,7 +150,7 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
         if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
             done = {o["seed"]: o for o in previous["outcomes"]}
     env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle",
-               robot_masks=obs == "affordance" or not agent.config.robot_votes)
+               robot_masks=needs_robot_mask(obs, agent.config.robot_votes))
     seeds = range(seed, seed + trials)
     bar = None
     if progress:

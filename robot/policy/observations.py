@@ -217,6 +217,12 @@ def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
     return rgb, xyz, geom, valid, robot
 
 
+def needs_robot_mask(obs: str, robot_votes: bool = True) -> bool:
+    """Whether a policy needs the robot's pixels: the affordance maps clear them, and without robot votes they are
+    left out of the vote."""
+    return obs == "affordance" or not robot_votes
+
+
 class ObservationEncoder:
     """Turns an environment observation into the model's inputs (a batch of one), for rollouts."""
 
@@ -229,7 +235,7 @@ class ObservationEncoder:
 
     def __call__(self, observation: dict) -> dict[str, np.ndarray]:
         rgb, xyz, geom, valid, robot = camera_arrays(observation, self.cameras, self.low, self.high)
-        if robot is None and (self.obs == "affordance" or not self.robot_votes):
+        if robot is None and needs_robot_mask(self.obs, self.robot_votes):
             raise errors.ConfigError(f"the {self.obs} policy needs the robot's pixels: make the environment "
                                      "with robot_masks=True")
         extra = {}
