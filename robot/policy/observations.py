@@ -217,7 +217,7 @@ def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
     return rgb, xyz, geom, valid, robot
 
 
-def needs_robot_mask(obs: str, robot_votes: bool = True) -> bool:
+def needs_robot_mask(obs: str, robot_votes: bool) -> bool:
     """Whether a policy needs the robot's pixels: the affordance maps clear them, and without robot votes they are
     left out of the vote."""
     return obs == "affordance" or not robot_votes
