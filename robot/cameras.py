@@ -131,7 +131,7 @@ class CameraRig:
         finally:
             self.renderer.disable_segmentation_rendering()
         ids = seg[..., 0].astype(np.int32)
-        ids[seg[..., 1] != self._mj.mjtObj.mjOBJ_GEOM] = -1
+        ids[seg[..., 1] != int(self._mj.mjtObj.mjOBJ_GEOM)] = -1
         return ids
 
     def close(self) -> None:

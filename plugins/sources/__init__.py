@@ -10,6 +10,7 @@ from .kitchen import KitchenSource
 from .libero import LiberoSource
 from .metaworld import MetaWorldSource
 from .object_sim import ObjectSimSource
+from .procedural import ProceduralSource
 from .pybullet import PybulletSource
 from .robosuite import RobosuiteSource
 
@@ -17,4 +18,4 @@ from .robosuite import RobosuiteSource
 @hookimpl
 def uad_lite_asset_sources():
     return [MetaWorldSource, KitchenSource, AdroitSource, RobosuiteSource, PybulletSource, LiberoSource, ObjectSimSource,
-            FolderSource]
+            ProceduralSource, FolderSource]

@@ -56,7 +56,22 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_annotate)
     asub = p.add_subparsers(dest="annotate_command", parser_class=_Parser,
-                            metavar="{show,list,assets,parts,remap,stats}")
+                            metavar="{rooms,show,list,assets,parts,remap,stats}")
+
+    rooms = asub.add_parser("rooms", help="stage objects together in rooms and render views with exact part masks "
+                                          "(the default model's training data; resumable)")
+    rooms.add_argument("--source", action="append", metavar="NAME", help="asset source(s) of mesh objects "
+                                                                         "(default: procedural)")
+    rooms.add_argument("--source-option", action="append", default=[], metavar="[SOURCE.]KEY=VALUE",
+                       help="e.g. count=30 (procedural: objects per category)")
+    rooms.add_argument("--vlm", default="parts", help="provider that phrases each part's task (default: parts)")
+    rooms.add_argument("--vlm-option", action="append", default=[], metavar="KEY=VALUE")
+    rooms.add_argument("--out", type=Path, required=True, help="room dataset folder (created; rerunning resumes)")
+    rooms.add_argument("--rooms", type=int, default=700, help="rooms to stage (default 700)")
+    rooms.add_argument("--views", type=int, default=6, help="views per room (default 6)")
+    rooms.add_argument("--seed", type=int, default=0)
+    rooms.add_argument("--no-progress", action="store_true")
+    rooms.set_defaults(func=_rooms)
 
     show = asub.add_parser("show", help="contact sheet PNG of one object: views, regions, each instruction's map")
     show.add_argument("dir", type=Path, help="dataset folder")
@@ -209,6 +224,29 @@ def _annotate(args) -> int:
     else:
         print(summary.text())
         print(f"dataset: {args.out} (manifest {args.out / 'manifest.jsonl'})")
+    return 0
+
+
+def _rooms(args) -> int:
+    from .registry import registry
+    from .room_dataset import RoomConfig, build_rooms
+    from .scene import MESH_SUFFIXES
+
+    for name, value, low in (("rooms", args.rooms, 1), ("views", args.views, 1)):
+        if value < low:
+            raise ConfigError(f"--{name} must be at least {low}, got {value}")
+    provider = registry().create("vlm", args.vlm, parse_options(args.vlm_option, "--vlm-option"))
+    assets, notes = source_assets(args.source or ["procedural"], args.source_option)
+    for note in notes:
+        print(note, file=sys.stderr)
+    assets = [a for a in assets if a.kind == "meshes" and Path(a.model).suffix.lower() in MESH_SUFFIXES]
+    if not assets:
+        raise ConfigError("no mesh assets to stage (rooms take sources of mesh files: procedural, folder)")
+    from .rooms import surface_textures
+
+    dataset = build_rooms(args.out, assets, provider, RoomConfig(rooms=args.rooms, views=args.views, seed=args.seed),
+                          surfaces=list(surface_textures()), progress=not args.no_progress)
+    print(f"{len(dataset)} views of {dataset.meta['rooms']} rooms ({len(dataset.objects)} objects) in {args.out}")
     return 0
 
 

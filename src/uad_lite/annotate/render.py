@@ -113,7 +113,7 @@ def render_views(scene: ObjectScene, k: int = 14, size: int = 448, margin: float
             renderer.disable_segmentation_rendering()
 
     seg = np.stack(segs)
-    is_geom = (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & (seg[..., 0] >= 0)
+    is_geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (seg[..., 0] >= 0)
     gid = np.where(is_geom, seg[..., 0], 0)
     part = np.where(is_geom, geom_part[gid], -1).astype(np.int16)
     link = np.where(is_geom, geom_link[gid], -1).astype(np.int16)

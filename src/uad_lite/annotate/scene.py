@@ -151,7 +151,6 @@ def _clean_xml(path: Path) -> str | None:
 def _mesh_spec(asset: Asset):
     """A spec holding the asset's mesh files (any format trimesh reads), textures kept where present."""
     import mujoco
-    import trimesh
 
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="object")
@@ -159,17 +158,7 @@ def _mesh_spec(asset: Asset):
     names = asset.mesh_parts or ("",) * len(files)
     count = 0
     for file, part in zip(files, names):
-        try:
-            loaded = trimesh.load(file, force="scene", process=False)
-        except Exception as e:
-            raise AssetError(f"trimesh cannot read {file}: {e}") from None
-        for node in loaded.graph.nodes_geometry:
-            transform, geom_name = loaded.graph[node]
-            mesh = loaded.geometry[geom_name]
-            if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-                continue
-            mesh = mesh.copy()
-            mesh.apply_transform(transform)
+        for node, geom_name, mesh in mesh_nodes(file):
             label = part or f"{node} {geom_name}"
             _add_trimesh(spec, body, mesh, f"g{count}", label, np.broadcast_to(np.asarray(asset.scale, float), 3))
             count += 1
@@ -178,12 +167,31 @@ def _mesh_spec(asset: Asset):
     return spec
 
 
+def mesh_nodes(file: str):
+    """(node name, geometry name, triangle mesh in the file's frame) of every non-empty mesh node of a
+    file trimesh reads (a GLB's named nodes, an OBJ's groups)."""
+    import trimesh
+
+    try:
+        loaded = trimesh.load(file, force="scene", process=False)
+    except Exception as e:
+        raise AssetError(f"trimesh cannot read {file}: {e}") from None
+    for node in loaded.graph.nodes_geometry:
+        transform, geom_name = loaded.graph[node]
+        mesh = loaded.geometry[geom_name]
+        if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces):
+            mesh = mesh.copy()
+            mesh.apply_transform(transform)
+            yield str(node), str(geom_name), mesh
+
+
 def _add_trimesh(spec, body, mesh, key: str, label: str, scale: np.ndarray) -> None:
     import mujoco
 
     vertices = np.asarray(mesh.vertices, np.float64) * scale
     faces = np.asarray(mesh.faces, np.int32)
     m = spec.add_mesh(name=f"{key}_mesh")
+    m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL   # open surfaces (a cup's inside) have no volume
     m.uservert = vertices.ravel().tolist()
     m.userface = faces.ravel().tolist()
     geom = body.add_geom(name=f"{key} {label}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{key}_mesh")

@@ -5,9 +5,13 @@ An epoch then reads features instead of running DINOv2. Layout of a cache folder
 ``meta.json``       config, grid, counts, how many scenes are done (the resume point)
 ``features.f16``    (scenes, C, rows, cols) float16 backbone features
 ``targets.f16``     (scenes, slots, rows, cols) float16 processed targets, one per instruction slot
-``slots.npy``       (scenes, slots) int32 index into ``instructions.json`` (-1: empty slot)
+``similarity.f16``  room caches: the same slots' targets as the paper makes them (see :func:`build_room_cache`)
+``slots.npy``       (scenes, slots) int32 index into ``tasks.json`` (-1: empty slot)
+``tasks.json``      per task (what a slot's target shows), the indices of its phrasings in ``instructions.json``;
+                    training picks one of them for each slot, so one target is seen under every wording
 ``embeddings.npy``  (instructions, D) float32 text embeddings
-``scenes.jsonl``    per scene: the objects it shows (the first is the anchor) and its split
+``scenes.jsonl``    per scene: the objects it shows (the first is the anchor) and its split (room caches: the
+                    room's group, ``train``, ``heldout`` or ``val``)
 ``preview.png``     a contact sheet of the first scenes with their first target, to look at
 
 Building is resumable: scenes are written in order and ``meta.json``'s ``done`` is advanced (atomically)
@@ -25,10 +29,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import ConfigError
-from .composite import Backgrounds, ObjectView, SceneComposer
-from .targets import process_targets
+from .composite import Backgrounds, ObjectView, SceneComposer, photometric
+from .targets import area_pool, process_targets
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2          # 2: slots index tasks, each with its phrasings
 
 
 @dataclass
@@ -45,6 +49,8 @@ class CacheConfig:
     threshold: float = 0.5
     blur_kernel: int = 3
     blur_sigma: float = 1.0
+    paste: float = 0.2                    # room caches: share of views whose room is swapped for a texture
+    photometric: float = 0.5              # room caches: share of views given colour jitter, blur or JPEG
     seed: int = 0
 
     @classmethod
@@ -85,18 +91,84 @@ class FeatureCache:
         (rows, cols), dim = self.meta["grid"], self.meta["dim"]
         self.features = np.memmap(self.folder / "features.f16", np.float16, "r", shape=(n, dim, rows, cols))
         self.targets = np.memmap(self.folder / "targets.f16", np.float16, "r", shape=(n, slots, rows, cols))
+        soft = self.folder / "similarity.f16"
+        self.similarity = np.memmap(soft, np.float16, "r", shape=(n, slots, rows, cols)) if soft.exists() else None
         self.slots = np.load(self.folder / "slots.npy")
         self.embeddings = np.load(self.folder / "embeddings.npy")
         self.instructions = json.loads((self.folder / "instructions.json").read_text())
+        self.tasks = json.loads((self.folder / "tasks.json").read_text())
         self.scenes = [json.loads(line) for line in (self.folder / "scenes.jsonl").read_text().splitlines()]
 
     @property
     def complete(self) -> bool:
         return self.meta["done"] == self.meta["scenes"]
 
-    def split(self, name: str) -> np.ndarray:
-        """Indices of the scenes of one split ("train" or "val")."""
-        return np.array([i for i, s in enumerate(self.scenes) if s["split"] == name], np.int64)
+    def split(self, *names: str) -> np.ndarray:
+        """Indices of the scenes of the given splits ("train", "val"; room caches also "heldout")."""
+        return np.array([i for i, s in enumerate(self.scenes) if s["split"] in names], np.int64)
+
+
+class _CacheWriter:
+    """The write side of a cache: memmaps, slot table, scene log; resumes a partial build of the same identity."""
+
+    def __init__(self, folder: Path, n: int, grid: tuple[int, int], dim: int, config: CacheConfig, identity: dict,
+                 instructions: list[str], tasks: list[list[int]], embed: Callable[[list[str]], np.ndarray],
+                 similarity: bool = False):
+        self.folder, self.n, self.grid, self.config = folder, n, grid, config
+        folder.mkdir(parents=True, exist_ok=True)
+        self.identity = {**identity, "version": CACHE_VERSION, "config": asdict(config), "grid": list(grid),
+                         "dim": dim, "scenes": n}
+        meta_path = folder / "meta.json"
+        if meta_path.exists():
+            meta = json.loads(meta_path.read_text())
+            if {k: meta.get(k) for k in self.identity} != json.loads(json.dumps(self.identity)):
+                raise ConfigError(f"{folder} holds a feature cache built with other settings; use another folder")
+            self.done = meta["done"]
+        else:
+            self.done = 0
+            np.save(folder / "embeddings.npy", np.asarray(embed(instructions), np.float32))
+            _atomic_json(folder / "instructions.json", instructions)
+            _atomic_json(folder / "tasks.json", tasks)
+            (folder / "scenes.jsonl").write_text("")
+            _atomic_json(meta_path, {**self.identity, "done": 0})
+        mode = "r+" if self.done else "w+"
+        rows, cols = grid
+        self.features = np.memmap(folder / "features.f16", np.float16, mode, shape=(n, dim, rows, cols))
+        self.targets = np.memmap(folder / "targets.f16", np.float16, mode, shape=(n, config.slots, rows, cols))
+        self.similarity = (np.memmap(folder / "similarity.f16", np.float16, mode, shape=(n, config.slots, rows, cols))
+                           if similarity else None)
+        self.slot_path = folder / "slots.npy"
+        self.slots = np.load(self.slot_path) if self.done else np.full((n, config.slots), -1, np.int32)
+        self.log = (folder / "scenes.jsonl").read_text().splitlines()[:self.done]
+        self.previews: list[tuple[np.ndarray, np.ndarray, str]] = []
+
+    def put(self, i: int, features: np.ndarray, targets: np.ndarray, tasks: list[int], row: dict,
+            preview: tuple[np.ndarray, np.ndarray, str] | None = None, similarity: np.ndarray | None = None) -> None:
+        """Scene `i`: its features, processed targets (k, rows, cols) for k slots of these task indices."""
+        self.features[i] = features.astype(np.float16)
+        if len(tasks):
+            self.targets[i, :len(tasks)] = targets.astype(np.float16)
+            self.slots[i, :len(tasks)] = tasks
+            if self.similarity is not None:
+                self.similarity[i, :len(tasks)] = similarity.astype(np.float16)
+        self.log.append(json.dumps(row))
+        if preview is not None and len(self.previews) < 12:
+            self.previews.append(preview)
+        if (i + 1) % 32 == 0 or i + 1 == self.n:
+            for array in (self.features, self.targets, self.similarity):
+                if array is not None:
+                    array.flush()
+            np.save(self.slot_path.with_suffix(".tmp.npy"), self.slots)
+            os.replace(self.slot_path.with_suffix(".tmp.npy"), self.slot_path)
+            tmp = self.folder / "scenes.jsonl.tmp"
+            tmp.write_text("\n".join(self.log) + "\n")
+            os.replace(tmp, self.folder / "scenes.jsonl")
+            _atomic_json(self.folder / "meta.json", {**self.identity, "done": i + 1})
+
+    def close(self) -> FeatureCache:
+        if self.previews:
+            _preview_sheet(self.previews, self.folder / "preview.png")
+        return FeatureCache(self.folder)
 
 
 def build_cache(folder: str | os.PathLike, views: Sequence[ViewRef], splits: dict[str, str],
@@ -111,68 +183,103 @@ def build_cache(folder: str | os.PathLike, views: Sequence[ViewRef], splits: dic
     """
     from tqdm import tqdm
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
     plan = _plan(views, splits, config, rng)
     instructions = sorted({k for v in views for k in v.instructions})
     index = {k: i for i, k in enumerate(instructions)}
-    n, slots = len(plan), config.slots
-    rows, cols = grid
-    meta_path = folder / "meta.json"
-    identity = {"version": CACHE_VERSION, "config": asdict(config), "grid": list(grid), "dim": dim,
-                "scenes": n, "fingerprint": fingerprint or {}}
-    if meta_path.exists():
-        meta = json.loads(meta_path.read_text())
-        if {k: meta.get(k) for k in identity} != json.loads(json.dumps(identity)):
-            raise ConfigError(f"{folder} holds a feature cache built with other settings; use another folder")
-        done = meta["done"]
-    else:
-        done = 0
-        np.save(folder / "embeddings.npy", np.asarray(embed(instructions), np.float32))
-        _atomic_json(folder / "instructions.json", instructions)
-        (folder / "scenes.jsonl").write_text("")
-        _atomic_json(meta_path, {**identity, "done": 0})
-    feats = np.memmap(folder / "features.f16", np.float16, "r+" if done else "w+", shape=(n, dim, rows, cols))
-    targets = np.memmap(folder / "targets.f16", np.float16, "r+" if done else "w+", shape=(n, slots, rows, cols))
-    slot_path = folder / "slots.npy"
-    slot_index = np.load(slot_path) if done else np.full((n, slots), -1, np.int32)
-    scenes_log = (folder / "scenes.jsonl").read_text().splitlines()[:done]
+    writer = _CacheWriter(Path(folder), len(plan), grid, dim, config, {"fingerprint": fingerprint or {}},
+                          instructions, [[i] for i in range(len(instructions))], embed)
     composer = SceneComposer(backgrounds or Backgrounds(), config.canvas, config.scale, config.augment)
-    previews = []
-    bar = tqdm(total=n, initial=done, desc="feature cache", unit="scene", disable=not progress)
-    for i in range(done, n):
+    bar = tqdm(total=len(plan), initial=writer.done, desc="feature cache", unit="scene", disable=not progress)
+    for i in range(writer.done, len(plan)):
         item = plan[i]
         scene_rng = np.random.default_rng([config.seed, i])
         members = [views[j].load() for j in item["views"]]
         negatives = _negatives(members, instructions, config.negatives, scene_rng)
         scene = composer.compose(members, scene_rng, negatives)
-        scene_rgb, scene_targets = scene.rgb, scene.targets
-        chosen = _choose_slots(scene_targets, members[0], slots, scene_rng)
-        feats[i] = extract(scene_rgb).astype(np.float16)
-        if chosen:
-            processed = process_targets(np.stack([scene_targets[k] for k in chosen]), grid, config.threshold,
-                                        config.blur_kernel, config.blur_sigma)
-            targets[i, :len(chosen)] = processed.astype(np.float16)
-            slot_index[i, :len(chosen)] = [index[k] for k in chosen]
-        scenes_log.append(json.dumps({"objects": [views[j].object_id for j in item["views"]],
-                                      "split": item["split"]}))
-        if len(previews) < 12 and chosen:
-            previews.append((scene_rgb, scene_targets[chosen[0]], chosen[0]))
-        if (i + 1) % 32 == 0 or i + 1 == n:
-            feats.flush()
-            targets.flush()
-            np.save(slot_path.with_suffix(".tmp.npy"), slot_index)
-            os.replace(slot_path.with_suffix(".tmp.npy"), slot_path)
-            tmp = folder / "scenes.jsonl.tmp"
-            tmp.write_text("\n".join(scenes_log) + "\n")
-            os.replace(tmp, folder / "scenes.jsonl")
-            _atomic_json(meta_path, {**identity, "done": i + 1})
+        chosen = _choose_slots(scene.targets, members[0], config.slots, scene_rng)
+        processed = (process_targets(np.stack([scene.targets[k] for k in chosen]), grid, config.threshold,
+                                     config.blur_kernel, config.blur_sigma) if chosen else None)
+        writer.put(i, extract(scene.rgb), processed, [index[k] for k in chosen],
+                   {"objects": [views[j].object_id for j in item["views"]], "split": item["split"]},
+                   (scene.rgb, scene.targets[chosen[0]], chosen[0]) if chosen else None)
         bar.update(1)
     bar.close()
-    if previews:
-        _preview_sheet(previews, folder / "preview.png")
-    return FeatureCache(folder)
+    return writer.close()
+
+
+def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.ndarray], np.ndarray],
+                     embed: Callable[[list[str]], np.ndarray], grid: tuple[int, int], dim: int,
+                     config: CacheConfig = CacheConfig(), fingerprint: dict | None = None,
+                     backgrounds: Backgrounds | None = None, progress: bool = True) -> FeatureCache:
+    """Cache every view of a room dataset (:class:`uad_lite.annotate.room_dataset.RoomDataset`).
+
+    Each view is one scene: its slots are the (category, part) tasks it shows (at least the dataset's
+    `min_pixels`), then `negatives` tasks of categories it does not show (all-zero targets). A `paste`
+    share of views has the room replaced by a texture background (objects pasted on it), half are
+    mirrored, a `photometric` share gets a camera's look (colour jitter, blur, JPEG). Two targets are
+    kept per slot, and training picks one (``TrainConfig.targets``): the part's mask, and the paper's kind
+    of map, the cosine similarity of every patch of the object to the part's mean feature (<= 0.5 cut).
+    """
+    from tqdm import tqdm
+
+    keys = sorted((c, p) for c, parts in rooms.tasks.items() for p, texts in parts.items() if texts)
+    instructions = sorted({t for c, p in keys for t in rooms.tasks[c][p]})
+    index = {t: i for i, t in enumerate(instructions)}
+    task_of = {k: j for j, k in enumerate(keys)}
+    tasks = [[index[t] for t in rooms.tasks[c][p]] for c, p in keys]
+    writer = _CacheWriter(Path(folder), len(rooms), grid, dim, config, {"fingerprint": fingerprint or {}},
+                          instructions, tasks, embed, similarity=True)
+    backgrounds = backgrounds or Backgrounds()
+    min_pixels = rooms.meta["config"]["min_pixels"]
+    bar = tqdm(total=len(rooms), initial=writer.done, desc="feature cache", unit="view", disable=not progress)
+    for i in range(writer.done, len(rooms)):
+        rng = np.random.default_rng([config.seed, i])
+        rgb, label, row = rooms.load(i)
+        masks = {k: m for k, m in rooms.part_masks(label, row).items() if k in task_of}
+        shown = {rooms.objects[row["pieces"][k][0]]["category"] for k in np.unique(label) if k >= 0}
+        if rng.random() < config.paste:
+            rgb = np.where((label < 0)[..., None], backgrounds.sample(rgb.shape[:2], rng), rgb).astype(np.uint8)
+        if rng.random() < 0.5:
+            rgb, label = rgb[:, ::-1].copy(), label[:, ::-1]
+            masks = {k: m[:, ::-1] for k, m in masks.items()}
+        if rng.random() < config.photometric:
+            rgb = photometric(rgb, rng)
+        present = [k for k, m in masks.items() if m.sum() >= min_pixels]
+        rng.shuffle(present)
+        absent = [k for k in keys if k[0] not in shown]
+        negatives = [absent[j] for j in rng.choice(len(absent), min(config.negatives, len(absent)), replace=False)]
+        chosen = present[:config.slots - len(negatives)] + negatives
+        feats = extract(rgb)
+        maps = np.stack([masks[k] if k in masks else np.zeros(label.shape, bool) for k in chosen]).astype(np.float32)
+        processed = process_targets(maps, grid, config.threshold, config.blur_kernel, config.blur_sigma)
+        similarity = _similarity_targets(feats, processed, label, row, chosen, rooms, grid)
+        objects = list(dict.fromkeys(o for o, _ in row["pieces"]))
+        writer.put(i, feats, processed, [task_of[k] for k in chosen], {"objects": objects, "split": row["group"],
+                                                                         "view": row["rgb"]},
+                   (rgb, maps[0], rooms.tasks[chosen[0][0]][chosen[0][1]][0]) if present else None, similarity)
+        bar.update(1)
+    bar.close()
+    return writer.close()
+
+
+def _similarity_targets(feats: np.ndarray, masks: np.ndarray, label: np.ndarray, row: dict, chosen, rooms,
+                        grid: tuple[int, int]) -> np.ndarray:
+    """Per slot: cosine similarity of each patch of the part's category to the part's mean feature
+    (patches covered at least half by the part), negatives and other objects 0; empty slots stay 0."""
+    unit = feats / (np.linalg.norm(feats, axis=0, keepdims=True) + 1e-6)
+    out = np.zeros_like(masks)
+    for s, (category, _) in enumerate(chosen):
+        core = masks[s] >= 0.5
+        if not core.any():
+            continue
+        prototype = unit[:, core].mean(1)
+        prototype /= np.linalg.norm(prototype) + 1e-6
+        pieces = [k for k, (o, _) in enumerate(row["pieces"]) if rooms.objects[o]["category"] == category]
+        area = area_pool(np.isin(label, pieces)[None], grid)[0] >= 0.5
+        similarity = np.where(area, np.clip(np.einsum("c,chw->hw", prototype, unit), 0, 1), 0)
+        out[s] = np.where(similarity > 0.5, similarity, 0)
+    return out
 
 
 def _plan(views: Sequence[ViewRef], splits: dict[str, str], config: CacheConfig, rng) -> list[dict]:

@@ -7,10 +7,13 @@ from pathlib import Path
 
 def add_parser(sub) -> None:
     p = sub.add_parser("train", help="train the FiLM head on an annotation dataset (needs the train extra)")
-    p.add_argument("--data", type=Path, required=True, help="annotation folder written by `uad-lite annotate`")
+    p.add_argument("--data", type=Path, required=True,
+                   help="annotation folder (`uad-lite annotate`) or room dataset (`uad-lite annotate rooms`)")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file to write (CKPT)")
     p.add_argument("--config", type=Path, help="JSON or TOML file overriding the preset's settings")
-    p.add_argument("--preset", default="default", help="default, released (the authors' code) or paper")
+    p.add_argument("--preset", default="default",
+                   help="default, released (the authors' code), paper; for room datasets rooms (the shipped "
+                        "model) or rooms-study (the held-out study)")
     p.add_argument("--resume", action="store_true", help="continue CKPT from its last finished epoch")
     p.add_argument("--cache", type=Path, help="feature cache folder (default: CKPT.features)")
     p.set_defaults(func=_train)

@@ -153,3 +153,79 @@ def write_heldout(dataset: AnnotationDataset, splits: Splits, out: str | os.Path
     tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
     os.replace(tmp, out / "annotations.jsonl")
     return dict(counts)
+
+
+def hold_out_phrasings(tasks: dict[str, dict[str, list[str]]], config: SplitConfig) -> list[str]:
+    """Phrasings held out of training (the novel-instruction split of a room dataset): a share
+    `config.novel_instruction` of the rewordings, never a task's first phrasing (its template) and never
+    so many that a task keeps fewer than two."""
+    rng = random.Random(config.seed)
+    candidates = sorted({t for parts in tasks.values() for texts in parts.values() if len(texts) > 2 for t in texts[1:]})
+    rng.shuffle(candidates)
+    target = round(config.novel_instruction * len(candidates))
+    held: set[str] = set()
+    for text in candidates:
+        if len(held) >= target:
+            break
+        if all(len(set(ts) - held - {text}) >= 2 for parts in tasks.values() for ts in parts.values() if text in ts):
+            held.add(text)
+    return sorted(held)
+
+
+def write_room_heldout(rooms, splits: Splits, out: str | os.PathLike, per_split: int = 240, seed: int = 0) -> dict[str, int]:
+    """The rendered evaluation splits of a room dataset as a mask dataset (`uad-lite eval --dataset mask:OUT`).
+
+    ``train``: views of validation rooms (never trained on), their parts asked with training phrasings;
+    ``novel_instruction``: the same views asked with held-out phrasings; ``novel_instance`` and
+    ``novel_category``: views of held-out rooms, asked about the held-out object's parts. Ground truth is
+    the part's exact mask; parts smaller than the dataset's `min_pixels` are not asked.
+    """
+    out = Path(out)
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    (out / "masks").mkdir(parents=True, exist_ok=True)
+    rng = random.Random(seed)
+    held = set(splits.novel_instructions)
+    min_pixels = rooms.meta["config"]["min_pixels"]
+    candidates: dict[str, list[tuple[int, tuple[str, str], str]]] = defaultdict(list)
+    for index, row in enumerate(rooms.views):
+        if row["group"] not in ("val", "heldout"):
+            continue
+        ids = {o for o, _ in row["pieces"]}
+        for category, part in {(rooms.objects[o]["category"], p) for o, p in row["pieces"]}:
+            texts = rooms.tasks.get(category, {}).get(part, [])
+            if not texts:
+                continue
+            if row["group"] == "val":
+                trained = [t for t in texts if t not in held]
+                candidates["train"].append((index, (category, part), rng.choice(trained)))
+                novel = [t for t in texts if t in held]
+                if novel:
+                    candidates["novel_instruction"].append((index, (category, part), rng.choice(novel)))
+            else:
+                splits_here = {rooms.objects[o]["split"] for o in ids if rooms.objects[o]["category"] == category}
+                for split in splits_here - {"train"}:
+                    candidates[split].append((index, (category, part), rng.choice([t for t in texts if t not in held] or texts)))
+    rows, counts = [], defaultdict(int)
+    for split in SPLITS:
+        items = candidates.get(split, [])
+        rng.shuffle(items)
+        for index, (category, part), text in items:
+            if counts[split] >= per_split:
+                break
+            rgb, label, row = rooms.load(index)
+            mask = rooms.part_masks(label, row).get((category, part))
+            if mask is None or mask.sum() < min_pixels or mask.all():
+                continue
+            stem = Path(row["rgb"]).stem
+            if not (out / "images" / f"{stem}.png").exists():
+                Image.fromarray(rgb).save(out / "images" / f"{stem}.png")
+            mask_name = f"{stem}_{category.replace(' ', '_')}_{part}.png"
+            Image.fromarray(mask.astype(np.uint8) * 255).save(out / "masks" / mask_name)
+            rows.append({"image": f"images/{stem}.png", "mask": f"masks/{mask_name}", "instruction": text,
+                         "split": split, "category": category, "part": part})
+            counts[split] += 1
+    rows.sort(key=lambda r: r["image"])     # rows of one image next to each other share its backbone pass
+    tmp = out / "annotations.jsonl.tmp"
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    os.replace(tmp, out / "annotations.jsonl")
+    return dict(counts)

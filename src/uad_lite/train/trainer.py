@@ -31,6 +31,9 @@ class TrainConfig:
     lr_step: int | None = 10      # StepLR period in epochs (None: constant learning rate)
     lr_gamma: float = 0.75
     seed: int = 0
+    train_groups: tuple[str, ...] = ("train",)   # scene splits trained on (room caches: add "heldout")
+    targets: str = "mask"         # room caches: "mask" (the part's pixels) or "similarity" (the paper's maps)
+    localization: float = 0.0     # weight of the spatial cross-entropy term of the loss (see _step_loss)
     model: ModelConfig = field(default_factory=ModelConfig)
     cache: CacheConfig = field(default_factory=CacheConfig)
     splits: SplitConfig = field(default_factory=SplitConfig)
@@ -45,6 +48,8 @@ class TrainConfig:
         d = dict(d)
         model = ModelConfig.from_dict(d.pop("model")) if "model" in d else ModelConfig()
         cache = CacheConfig.from_dict(d.pop("cache")) if "cache" in d else CacheConfig()
+        if "train_groups" in d:
+            d["train_groups"] = tuple(d["train_groups"])
         try:
             splits = SplitConfig(**d.pop("splits")) if "splits" in d else SplitConfig()
             return cls(model=model, cache=cache, splits=splits, **d)
@@ -59,6 +64,12 @@ PRESETS = {
     "released": TrainConfig(epochs=50, batch_size=32, lr=2e-3, lr_step=10, lr_gamma=0.75,
                             splits=SplitConfig(val_objects=0.1)),
     "paper": TrainConfig(epochs=30, batch_size=8, lr=1e-3, lr_step=None),
+    # Room datasets (`uad-lite annotate rooms`): the shipped model trains on every group (every category),
+    # the held-out study on training rooms only, without its held-out phrasings.
+    "rooms": TrainConfig(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, train_groups=("train", "heldout"),
+                         cache=CacheConfig(slots=10, negatives=2), splits=SplitConfig(novel_instruction=0.0)),
+    "rooms-study": TrainConfig(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, train_groups=("train",),
+                               cache=CacheConfig(slots=10, negatives=2), splits=SplitConfig(novel_instruction=0.15)),
 }
 
 
@@ -119,14 +130,38 @@ def init_distributed() -> Distributed:
     return Distributed(int(os.environ.get("RANK", "0")), world)
 
 
-def _batch(cache: FeatureCache, scenes: np.ndarray):
+def phrasing_table(cache: FeatureCache, exclude: set[str] = frozenset()) -> list[np.ndarray]:
+    """Per task, the indices of the phrasings training may use (all but `exclude`; a task whose every
+    phrasing is excluded keeps none, and its slots are skipped)."""
+    return [np.array([i for i in task if cache.instructions[i] not in exclude], np.int64) for task in cache.tasks]
+
+
+TARGETS = ("mask", "similarity")
+
+
+def _targets(cache: FeatureCache, kind: str) -> np.ndarray:
+    if kind not in TARGETS:
+        raise ConfigError(f"targets must be one of {', '.join(TARGETS)}, got {kind!r}")
+    if kind == "similarity" and cache.similarity is None:
+        raise ConfigError(f"{cache.folder} holds no similarity targets (only room caches do)")
+    return cache.targets if kind == "mask" else cache.similarity
+
+
+def _batch(cache: FeatureCache, scenes: np.ndarray, phrasings: list[np.ndarray], rng: np.random.Generator | None,
+           targets: np.ndarray | None = None):
+    """Features, slot owners, one phrasing's embedding per slot (random with `rng`, else the first) and targets
+    (from `targets`, the cache's mask targets by default)."""
     order = np.sort(scenes)
     feats = torch.from_numpy(np.asarray(cache.features[order], np.float32))
     slots = cache.slots[order]
     b, s = np.nonzero(slots >= 0)
-    lang = torch.from_numpy(cache.embeddings[slots[b, s]])
-    targets = torch.from_numpy(np.asarray(cache.targets[order][b, s], np.float32))
-    return feats, torch.from_numpy(b), lang, targets
+    options = [phrasings[t] for t in slots[b, s]]
+    usable = np.array([len(o) > 0 for o in options], bool)
+    b, s = b[usable], s[usable]
+    picks = [o[rng.integers(len(o))] if rng is not None else o[0] for o in options if len(o)]
+    lang = torch.from_numpy(cache.embeddings[np.asarray(picks, np.int64)])
+    source = cache.targets if targets is None else targets
+    return feats, torch.from_numpy(b), lang, torch.from_numpy(np.asarray(source[order][b, s], np.float32))
 
 
 class _DDPHead(torch.nn.Module):
@@ -140,15 +175,28 @@ class _DDPHead(torch.nn.Module):
         return self.head.query(self.head.stem(feats)[owner], lang)
 
 
-def _step_loss(model: torch.nn.Module, batch) -> torch.Tensor:
+def _step_loss(model: torch.nn.Module, batch, localization: float = 0.0) -> torch.Tensor:
+    """BCE with logits at patch level, plus `localization` times the cross-entropy of the map's spatial
+    softmax against the target normalised to a distribution (slots with a target only): BCE alone lets a
+    small part's map stay near zero everywhere, this term puts its peak on the part."""
     feats, owner, lang, targets = batch
-    return F.binary_cross_entropy_with_logits(model(feats, owner, lang)[:, 0], targets)
+    logits = model(feats, owner, lang)[:, 0]
+    loss = F.binary_cross_entropy_with_logits(logits, targets)
+    if localization:
+        mass = targets.flatten(1).sum(1)
+        hit = mass > 0
+        if hit.any():
+            where = targets.flatten(1)[hit] / mass[hit, None]
+            loss = loss - localization * (where * F.log_softmax(logits.flatten(1)[hit], 1)).sum(1).mean()
+    return loss
 
 
 def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resume: bool = False,
-          meta: dict | None = None, progress: bool = True, log=print) -> Checkpoint:
+          meta: dict | None = None, progress: bool = True, log=print, exclude: set[str] = frozenset()) -> Checkpoint:
     """Train a head on `cache`, writing a checkpoint to `out` after every epoch (atomically).
 
+    Scenes of ``config.train_groups`` are trained on, ``val`` scenes validate; each slot is asked with
+    one of its task's phrasings, drawn anew every epoch, never one in `exclude` (held-out instructions).
     With `resume`, an existing `out` is continued from its last finished epoch. Under torchrun, each rank
     takes its share of every epoch's batches and rank 0 writes the files.
     """
@@ -179,7 +227,9 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
     model = _DDPHead(head)
     if ddp.world > 1:
         model = torch.nn.parallel.DistributedDataParallel(model)
-    train_idx, val_idx = cache.split("train"), cache.split("val")
+    train_idx, val_idx = cache.split(*config.train_groups), cache.split("val")
+    phrasings = phrasing_table(cache, exclude)
+    targets = _targets(cache, config.targets)
     if len(train_idx) == 0:
         raise ConfigError("the feature cache has no training scenes")
     per_rank = math.ceil(len(train_idx) / config.batch_size / ddp.world)
@@ -192,9 +242,9 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
         total, count = 0.0, 0
         bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch",
                    disable=not (progress and ddp.main), leave=False)
-        for scenes in bar:
-            batch = _batch(cache, scenes)
-            loss = _step_loss(model, batch)
+        for k, scenes in enumerate(bar):
+            batch = _batch(cache, scenes, phrasings, np.random.default_rng([config.seed, epoch, k, ddp.rank]), targets)
+            loss = _step_loss(model, batch, config.localization)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -202,7 +252,7 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
             count += len(batch[3])
             bar.set_postfix(loss=f"{total / max(count, 1):.4f}")
         train_loss = _reduce_mean(total, count, ddp)
-        val_loss = evaluate_loss(head, cache, val_idx, config.batch_size) if len(val_idx) else None
+        val_loss = evaluate_loss(head, cache, val_idx, config.batch_size, phrasings, targets) if len(val_idx) else None
         if scheduler:
             scheduler.step()
         history.append({"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
@@ -226,11 +276,13 @@ def _reduce_mean(total: float, count: int, ddp: Distributed) -> float:
 
 
 @torch.no_grad()
-def evaluate_loss(head: FiLMHead, cache: FeatureCache, scenes: np.ndarray, batch_size: int) -> float:
+def evaluate_loss(head: FiLMHead, cache: FeatureCache, scenes: np.ndarray, batch_size: int,
+                  phrasings: list[np.ndarray] | None = None, source: np.ndarray | None = None) -> float:
     head.eval()
+    phrasings = phrasings if phrasings is not None else phrasing_table(cache)
     total, count = 0.0, 0
     for i in range(0, len(scenes), batch_size):
-        feats, owner, lang, targets = _batch(cache, scenes[i:i + batch_size])
+        feats, owner, lang, targets = _batch(cache, scenes[i:i + batch_size], phrasings, None, source)
         logits = head.query(head.stem(feats)[owner], lang)[:, 0]
         total += float(F.binary_cross_entropy_with_logits(logits, targets)) * len(targets)
         count += len(targets)

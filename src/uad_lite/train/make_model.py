@@ -1,0 +1,136 @@
+"""The default model's whole recipe as one resumable command (``make model``, ``make study``):
+
+    python -m uad_lite.train.make_model --work RUNS/model [--release export/default_model] [--heads model,study]
+
+Stages, each resumable and timed (printed, and kept in ``WORK/stages.json``):
+
+1. ``generate``: the procedural factory's objects (``--count`` per category), written once as GLBs;
+2. ``rooms``: rooms staged from them and rendered from several viewpoints, with part masks;
+3. ``cache``: every view once through the backbone, with its targets;
+4. ``train NAME``: a head on the cache: ``model`` (the ``rooms`` preset, every category: the shipped
+   head) and/or ``study`` (the ``rooms-study`` preset: the held-out study);
+5. ``release``: the model's head as ``config.json`` + ``head.safetensors`` (into ``--release``);
+6. ``evaluate NAME``: the head exported as a bundle and scored on its rendered held-out set, beside the
+   baselines (``WORK/NAME.report``).
+
+A rerun skips what is done; a killed stage resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from ..errors import ConfigError, UADError
+
+PRESETS = {"model": "rooms", "study": "rooms-study"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m uad_lite.train.make_model", description=__doc__.splitlines()[0])
+    ap.add_argument("--work", type=Path, required=True, help="working folder (objects, rooms, cache, checkpoints)")
+    ap.add_argument("--release", type=Path, help="write the model's head here (e.g. export/default_model)")
+    ap.add_argument("--heads", default="model", help="heads to train, comma-separated: model, study (default: model)")
+    ap.add_argument("--count", type=int, default=30, help="objects per category (default 30)")
+    ap.add_argument("--rooms", type=int, default=700, help="rooms (default 700)")
+    ap.add_argument("--views", type=int, default=6, help="views per room (default 6)")
+    ap.add_argument("--epochs", type=int, help="override the presets' epochs")
+    ap.add_argument("--data-only", action="store_true", help="stop after the feature cache")
+    ap.add_argument("--no-evaluate", action="store_true", help="skip the held-out evaluation")
+    args = ap.parse_args(argv)
+    try:
+        heads = [h.strip() for h in args.heads.split(",") if h.strip()]
+        unknown = [h for h in heads if h not in PRESETS]
+        if unknown or not heads:
+            raise ConfigError(f"--heads takes {', '.join(PRESETS)}, got {args.heads!r}")
+        run(args.work, heads, args.release, args.count, args.rooms, args.views, args.epochs, args.data_only,
+            not args.no_evaluate)
+    except UADError as e:
+        print(f"make_model: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+class Stages:
+    """Times each stage, prints it, and keeps the record in ``stages.json`` (atomically)."""
+
+    def __init__(self, work: Path):
+        self.path = work / "stages.json"
+        self.record = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    def run(self, name: str, fn):
+        print(f"[{name}] ...", flush=True)
+        t0 = time.time()
+        result = fn()
+        seconds = round(time.time() - t0, 1)
+        self.record.setdefault(name, []).append(seconds)
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        tmp.write_text(json.dumps(self.record, indent=1))
+        os.replace(tmp, self.path)
+        print(f"[{name}] {seconds:.0f} s", flush=True)
+        return result
+
+
+def run(work: Path, heads: list[str], release: Path | None = None, count: int = 30, rooms: int = 700,
+        views: int = 6, epochs: int | None = None, data_only: bool = False, evaluate: bool = True) -> None:
+    from ..annotate.registry import registry
+    from ..annotate.room_dataset import RoomConfig, RoomDataset, build_rooms
+    from ..annotate.rooms import surface_textures
+    from ..nn.model import load_checkpoint, save_head_folder
+    from .recipe import room_cache, run_rooms
+    from .trainer import load_config
+
+    work.mkdir(parents=True, exist_ok=True)
+    stages = Stages(work)
+    reg = registry()
+    source = reg.create("source", "procedural", {"count": count, "folder": str(work / "objects")})
+    assets = stages.run("generate", source.assets)
+    data = work / "rooms"
+    stages.run("rooms", lambda: build_rooms(data, assets, reg.create("vlm", "parts"), RoomConfig(rooms=rooms, views=views),
+                                            surfaces=list(surface_textures())))
+    cache = work / "features"
+    stages.run("cache", lambda: room_cache(RoomDataset(data), load_config(None, "rooms"), cache))
+    if data_only:
+        return
+    for name in heads:
+        config = load_config(None, PRESETS[name])
+        if epochs:
+            config = replace(config, epochs=epochs)
+        checkpoint = work / f"{name}.pt"
+        if not (checkpoint.exists() and _epochs_done(checkpoint) >= config.epochs):
+            stages.run(f"train {name}", lambda: run_rooms(data, checkpoint, config, resume=checkpoint.exists(),
+                                                          cache_dir=cache))
+        if name == "model" and release:
+            stages.run("release", lambda: save_head_folder(release, load_checkpoint(checkpoint)))
+        if evaluate:
+            stages.run(f"evaluate {name}", lambda: _evaluate(work, name, checkpoint))
+    print(f"stage times (s): {json.dumps(stages.record)}")
+
+
+def _epochs_done(checkpoint: Path) -> int:
+    from ..nn.model import load_checkpoint
+
+    history = load_checkpoint(checkpoint).meta.get("history", [])
+    return history[-1]["epoch"] if history else 0
+
+
+def _evaluate(work: Path, name: str, checkpoint: Path) -> None:
+    """Export the head as a bundle and score it on its rendered held-out set (resumable report)."""
+    from ..cli import main as cli
+
+    bundle = work / f"{name}.bundle"
+    steps = (["bundle", "build", "--checkpoint", str(checkpoint), "--out", str(bundle), "--no-int8", "--force"],
+             ["eval", "--dataset", f"mask:{checkpoint}.heldout", "--model", str(bundle), "--report",
+              str(work / f"{name}.report"), "--baseline", "saliency", "--figures", "12"])
+    for argv in steps:
+        if cli(argv) != 0:
+            raise ConfigError(f"`uad-lite {' '.join(argv)}` failed")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

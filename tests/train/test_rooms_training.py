@@ -1,0 +1,70 @@
+"""Training on a room dataset: the view cache (tasks, phrasings, negatives), held-out phrasings, the
+shipped and the study presets, and the rendered held-out evaluation set."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tiny import DIM, LANG, tiny_backbone, tiny_text_encoder
+from uad_lite.annotate.registry import registry
+from uad_lite.annotate.room_dataset import RoomConfig, build_rooms
+from uad_lite.nn.head import HeadConfig
+from uad_lite.nn.model import ModelConfig
+from uad_lite.preprocess import Preprocess
+from uad_lite.train.cache import FeatureCache
+from uad_lite.train.data import SplitConfig, hold_out_phrasings
+from uad_lite.train.recipe import run
+from uad_lite.train.trainer import load_config, phrasing_table
+
+TINY_MODEL = ModelConfig(head=HeadConfig(in_channels=DIM, lang_dim=LANG, filters=(16, 8, 1)),
+                         preprocess=Preprocess(max_side=112))
+
+
+@pytest.fixture(scope="module")
+def rooms(tmp_path_factory):
+    root = tmp_path_factory.mktemp("rooms")
+    assets = registry().create("source", "procedural", {"count": 3, "folder": str(root / "objects"),
+                                                        "categories": "mug,bowl,cabinet,bottle,pan,knife"}).assets()
+    config = RoomConfig(rooms=8, views=2, size=(96, 128), objects=(3, 4), heldout_rooms=0.3, val_rooms=0.3,
+                        novel_categories=0.2, min_pixels=4)
+    return build_rooms(root / "rooms", assets, registry().create("vlm", "parts"), config, progress=False)
+
+
+def test_phrasings_held_out_keep_every_task_two_and_its_template():
+    tasks = {"mug": {"handle": ["t0", "a", "b", "c"], "inside": ["u0", "d", "e"]}, "pan": {"handle": ["p0", "f"]}}
+    held = hold_out_phrasings(tasks, SplitConfig(novel_instruction=0.5))
+    assert held and not {"t0", "u0", "p0", "f"} & set(held)
+    for parts in tasks.values():
+        for texts in parts.values():
+            assert len(set(texts) - set(held)) >= 2
+
+
+@pytest.mark.parametrize("preset", ["rooms", "rooms-study"])
+def test_room_training_end_to_end(rooms, tmp_path, preset):
+    config = replace(load_config(None, preset), epochs=2, batch_size=4, model=TINY_MODEL)
+    out = tmp_path / "ck.pt"
+    ck = run(rooms.folder, out, config, backbone=tiny_backbone(), text_encoder=tiny_text_encoder(tmp_path / "t"),
+             log=lambda *_: None)
+    cache = FeatureCache(tmp_path / "ck.pt.features")
+    assert cache.complete and cache.meta["scenes"] == len(rooms)
+    assert all(len(t) >= 1 for t in cache.tasks) and len(cache.instructions) == sum(len(t) for t in cache.tasks)
+    filled = cache.slots >= 0
+    assert filled.any(axis=1).all(), "every view asks at least its negatives"
+    peaks = np.asarray(cache.targets, np.float32).max(axis=(2, 3))
+    assert (peaks[filled] == 0).any() and (peaks[filled] > 0).any(), "positive and all-zero (absent) targets"
+    splits = json.loads((tmp_path / "ck.pt.splits.json").read_text())
+    held = set(splits["novel_instructions"])
+    assert bool(held) == (preset == "rooms-study")
+    usable = {cache.instructions[i] for t in phrasing_table(cache, held) for i in t}
+    assert not usable & held, "training never draws a held-out phrasing"
+    assert set(ck.meta["train_config"]["train_groups"]) == ({"train", "heldout"} if preset == "rooms" else {"train"})
+    rows = [json.loads(r) for r in (tmp_path / "ck.pt.heldout" / "annotations.jsonl").read_text().splitlines()]
+    assert rows and {r["split"] for r in rows} <= {"train", "novel_instance", "novel_category", "novel_instruction"}
+    for r in rows:
+        assert (tmp_path / "ck.pt.heldout" / r["mask"]).exists()
+        if r["split"] == "novel_instruction":
+            assert r["instruction"] in held
+        else:
+            assert r["instruction"] not in held
