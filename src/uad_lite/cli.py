@@ -22,6 +22,7 @@ COMMANDS = (
     "uad_lite.evaluation.cli",
     "uad_lite.annotate.cli",
     "uad_lite.train.cli",
+    "uad_lite.demo.cli",
 )
 
 
