@@ -16,3 +16,13 @@ def tiny_bundle(tiny_torch_model, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("bundles") / "tiny"
     return export_bundle(tiny_torch_model, out, meta={"summary": "random test weights"}, name="tiny", log=lambda *_: None)
+
+
+@pytest.fixture(scope="session")
+def default_bundle(tmp_path_factory):
+    """The default bundle, built from the shipped head on the real default weights (about a minute)."""
+    pytest.importorskip("torch")
+    from uad_lite.export.bundle import DEFAULT_CHECKPOINT, build_bundle
+
+    out = tmp_path_factory.mktemp("bundles") / "default"
+    return build_bundle(DEFAULT_CHECKPOINT, out, int8=False, log=lambda *_: None)

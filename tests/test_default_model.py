@@ -22,12 +22,11 @@ def test_shipped_head_folder_is_complete_and_documented():
 
 
 @pytest.mark.slow
-def test_default_bundle_builds_with_parity_and_follows_the_instruction(tmp_path):
+def test_default_bundle_builds_with_parity_and_follows_the_instruction(default_bundle):
     import uad_lite
     from uad_lite.assets import COFFEE
-    from uad_lite.export.bundle import build_bundle
 
-    bundle = build_bundle(DEFAULT_CHECKPOINT, tmp_path / "bundle", int8=False, log=lambda *_: None)
+    bundle = default_bundle
     manifest = json.loads((bundle.path / "manifest.json").read_text())
     assert manifest["parity"]["max_abs_map"] <= 1e-4
     a = uad_lite.load(bundle.path).affordance(COFFEE)
