@@ -118,17 +118,14 @@ def add_instruction(page, text: str, cards: int) -> dict:
                              for part in ("page", "server")}}
 
 
-def library_times(bundle) -> tuple[float, float]:
-    """The baseline: features + first map, and one more map, through the library in this process."""
-    model = uad_lite.load(bundle.path)
-    model.maps(model.features(COFFEE), ["warm up"])
-    start = time.perf_counter()
-    feats = model.features(COFFEE)
-    model.maps(feats, [INSTRUCTIONS[0]])
-    first = time.perf_counter() - start
-    start = time.perf_counter()
-    model.maps(feats, [INSTRUCTIONS[1]])
-    return first, time.perf_counter() - start
+def library_times(bundle) -> list[float]:
+    """The baseline, in a fresh process as the server's: features + first map, then one more map (seconds)."""
+    code = ("import sys, time, uad_lite; from uad_lite.assets import COFFEE; m = uad_lite.load(sys.argv[1]); "
+            "t0 = time.perf_counter(); f = m.features(COFFEE); m.maps(f, [sys.argv[2]]); t1 = time.perf_counter(); "
+            "m.maps(f, [sys.argv[3]]); print(t1 - t0, time.perf_counter() - t1)")
+    done = subprocess.run([sys.executable, "-c", code, str(bundle.path), *INSTRUCTIONS[:2]], capture_output=True,
+                          text=True, timeout=300, check=True)
+    return [float(t) for t in done.stdout.split()]
 
 
 @pytest.mark.slow
@@ -197,5 +194,5 @@ def test_the_page_in_a_real_browser(server, default_bundle, tmp_path, capsys):
     with capsys.disabled():
         print(f"\nserve in Chromium: upload to first map {ms(upload + first['wall'])} (upload {ms(upload)}, then "
               f"{times(first)}); each extra instruction: " + "; ".join(times(t) for t in extra)
-              + f". Library in this process: features + map {ms(library_first)}, another map {ms(library_extra)}. "
+              + f". Library in a fresh process: features + map {ms(library_first)}, another map {ms(library_extra)}. "
               f"Screenshot: {screenshot}")
