@@ -265,14 +265,16 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
 
 def _similarity_targets(feats: np.ndarray, masks: np.ndarray, label: np.ndarray, row: dict, chosen, rooms,
                         grid: tuple[int, int]) -> np.ndarray:
-    """Per slot: cosine similarity of each patch of the part's category to the part's mean feature
-    (patches covered at least half by the part), negatives and other objects 0; empty slots stay 0."""
+    """Per slot: cosine similarity of each patch of the part's category to the part's mean feature (over
+    the patches the part covers at least half, or half its best coverage), <= 0.5 and other objects 0;
+    empty slots stay 0."""
     unit = feats / (np.linalg.norm(feats, axis=0, keepdims=True) + 1e-6)
     out = np.zeros_like(masks)
     for s, (category, _) in enumerate(chosen):
-        core = masks[s] >= 0.5
-        if not core.any():
+        peak = float(masks[s].max())
+        if peak <= 0:
             continue
+        core = masks[s] >= min(0.5, peak / 2)   # a part narrower than a patch: its best-covered patches
         prototype = unit[:, core].mean(1)
         prototype /= np.linalg.norm(prototype) + 1e-6
         pieces = [k for k, (o, _) in enumerate(row["pieces"]) if rooms.objects[o]["category"] == category]

@@ -30,7 +30,15 @@ def companion(out: Path, suffix: str) -> Path:
 
 
 def _models(config: TrainConfig, backbone, text_encoder):
-    """The backbone's feature extractor and the text encoder's embedder (loaded from the config unless given)."""
+    """(extract(rgb) -> C x rows x cols features, embed(texts) -> N x D, C) for the config's model.
+
+    Given no modules, the default bundle's onnxruntime graphs are used when they are that backbone and
+    text encoder with that preprocessing (the features the runtime will see, ~30 % faster than torch);
+    otherwise the torch modules are loaded from ``config.model`` (or taken as given)."""
+    if backbone is None and text_encoder is None:
+        runtime = _matching_bundle(config)
+        if runtime is not None:
+            return (lambda rgb: runtime.features(rgb).features[0]), runtime.embed, runtime.bundle.manifest["backbone"]["dim"]
     from ..nn.backbones import load_backbone
     from ..nn.text import load_text_encoder
 
@@ -43,6 +51,25 @@ def _models(config: TrainConfig, backbone, text_encoder):
         return backbone(torch.from_numpy(preprocess(rgb)))[0].numpy()
 
     return extract, (lambda texts: np.asarray(text.encode(texts))), backbone.dim
+
+
+def _matching_bundle(config: TrainConfig):
+    """The default bundle's model if it runs exactly ``config.model``'s backbone, text encoder and preprocessing."""
+    from ..errors import UADError
+    from ..preprocess import Preprocess
+    from ..runtime import load
+
+    try:
+        model = load()
+    except UADError:
+        return None
+    manifest = model.bundle.manifest
+    wanted = config.model
+    same = (manifest["backbone"].get("provenance", {}).get("backbone") == wanted.backbone.get("name")
+            and manifest["backbone"].get("provenance", {}).get("source") == wanted.backbone.get("source")
+            and manifest["text_encoder"].get("name") == wanted.text_encoder.get("name")
+            and Preprocess.from_dict(manifest["preprocess"]) == wanted.preprocess and "path" not in wanted.backbone)
+    return model if same else None
 
 
 def is_room_dataset(data: str | os.PathLike) -> bool:
