@@ -113,3 +113,116 @@ def test_export_rejects_a_bundle_that_does_not_match(tiny_torch_model, tmp_path)
     with pytest.raises(ExportError, match="differ from the torch model"):
         export_bundle(tiny_torch_model, tmp_path / "b", tolerance=0.0, parity_images=EXAMPLES[:1], log=lambda *_: None)
     assert list(tmp_path.iterdir()) == []
+
+
+# -- untrusted bundles: confined, hashed at load, typed errors -----------------------------------------
+
+def rewrite(folder, edit):
+    """Apply `edit` to the manifest (a dict) and write it back."""
+    manifest = json.loads((folder / "manifest.json").read_text())
+    edit(manifest)
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def rehash(folder):
+    """Make the manifest agree with the files as they are now (a consistent bundle, but a wrong one)."""
+    def edit(m):
+        for name in m["files"]:
+            m["files"][name] = {"bytes": (folder / name).stat().st_size, "sha256": sha256_file(folder / name)}
+    rewrite(folder, edit)
+
+
+def flip_byte(path, offset):
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("name", ["../outside.onnx", "../../outside.onnx", "/tmp/outside.onnx", "sub/../x"])
+def test_manifest_names_outside_the_folder_are_refused(bundle_copy, name):
+    def edit(m):
+        m["files"][name] = m["files"].pop("head_query.onnx")
+        m["head"]["query"] = name
+    rewrite(bundle_copy, edit)
+    with pytest.raises(BundleError, match="outside its folder"):
+        Bundle.open(bundle_copy)
+
+
+def test_a_link_out_of_the_folder_is_refused_even_with_the_right_hash(bundle_copy, tmp_path):
+    outside = tmp_path / "elsewhere.json"
+    shutil.copy(bundle_copy / "tokenizer.json", outside)      # same bytes: the hash alone would pass
+    (bundle_copy / "tokenizer.json").unlink()
+    (bundle_copy / "tokenizer.json").symlink_to(outside)
+    with pytest.raises(BundleError, match="tokenizer.json is a link to a file outside the bundle"):
+        Bundle.open(bundle_copy)
+    inside = bundle_copy / "tokenizer.json"                     # a link that stays inside is a file like any other
+    inside.unlink()
+    shutil.copy(outside, bundle_copy / "tok.real")
+    inside.symlink_to("tok.real")
+    Bundle.open(bundle_copy).verify()
+
+
+def test_a_flipped_byte_fails_at_load_not_with_a_wrong_map(bundle_copy):
+    import uad_lite
+
+    flip_byte(bundle_copy / "backbone.onnx", (bundle_copy / "backbone.onnx").stat().st_size // 2)
+    Bundle.open(bundle_copy)                                     # sizes match: opening alone cannot tell
+    with pytest.raises(BundleVerificationError, match="backbone.onnx does not match its size and sha256"):
+        uad_lite.load(bundle_copy)
+    assert uad_lite.load(bundle_copy, precision="int8").precision == "int8"  # the files it loads are intact
+
+
+def test_only_the_files_a_model_loads_are_hashed_and_each_once(tiny_bundle, monkeypatch):
+    from uad_lite.runtime import Model
+
+    hashed = []
+    read = Bundle.read
+    monkeypatch.setattr(Bundle, "read", lambda self, name: hashed.append(name) or read(self, name))
+    Model(Bundle.open(tiny_bundle.path))
+    assert sorted(hashed) == ["backbone.onnx", "head_query.onnx", "head_stem.onnx", "pos_embed.npy",
+                              "text_encoder.onnx", "tokenizer.json"]
+
+
+def _swap_roles(m):
+    m["head"]["stem"], m["head"]["query"] = m["head"]["query"], m["head"]["stem"]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda m: m.update(files=list(m["files"])), "files must be a table"),
+    (lambda m: m["files"]["head_stem.onnx"].pop("bytes"), "must give its size"),
+    (lambda m: m["files"]["head_stem.onnx"].update(sha256="abc"), "must give its size"),
+    (lambda m: m["preprocess"].update(max_side="448"), "max_side must be an integer or None, got '448'"),
+    (lambda m: m["preprocess"].update(upsample=[2]), "upsample must be a number"),
+    (lambda m: m["preprocess"].update(crop=True), "unknown preprocessing setting.*'crop'"),
+    (lambda m: m["preprocess"].update(std=[0, 1, 1]), "std must be positive"),
+    (lambda m: m.update(format_version="1"), "format_version must be an integer, got '1'"),
+    (lambda m: m.update(head=["head_stem.onnx"]), "head must be a table"),
+    (lambda m: m["head"].update(query="missing.onnx"), "head.query names 'missing.onnx', which is not among"),
+    (lambda m: m["head"].update(query=["x"]), r"head.query names \['x'\]"),
+    (lambda m: m["backbone"].update(pos_interpolation="nearest"), "pos_interpolation must be one of"),
+    (lambda m: m["text_encoder"].update(kind="word2vec"), "unknown text encoder kind 'word2vec'"),
+    (lambda m: m["text_encoder"].update(dim="384"), "dim and max_length must be positive integers"),
+])
+def test_odd_manifests_are_bundle_errors(bundle_copy, edit, message):
+    rewrite(bundle_copy, edit)
+    with pytest.raises(BundleError, match=message):
+        Bundle.open(bundle_copy)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda f: rewrite(f, _swap_roles), "head_query.onnx takes inputs .* the stem graph takes"),
+    (lambda f: flip_byte(f / "head_stem.onnx", 0), "head_stem.onnx is not a graph onnxruntime can load"),
+    (lambda f: (f / "tokenizer.json").write_text('{"model": 42}'), "tokenizer.json is not a tokenizer"),
+    (lambda f: (f / "tokenizer.json").write_bytes(b"\xff\xfe garbage"), "tokenizer.json is not a tokenizer"),
+    (lambda f: (f / "pos_embed.npy").write_bytes(b"\x93NUMPY garbage"), "pos_embed.npy is not a numpy table"),
+    (lambda f: np.save(f / "pos_embed.npy", np.zeros((3, 4))), "pos_embed.npy is not a 1 x tokens x channels"),
+])
+def test_damaged_files_with_a_matching_manifest_are_bundle_errors(bundle_copy, damage, message):
+    """Files hashed into the manifest as they are (a bundle built wrong, not damaged on the way): still
+    a BundleError, never onnxruntime's or tokenizers' own exceptions."""
+    from uad_lite.runtime import Model
+
+    damage(bundle_copy)
+    rehash(bundle_copy)
+    with pytest.raises(BundleError, match=message):
+        Model(Bundle.open(bundle_copy))

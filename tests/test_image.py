@@ -57,6 +57,39 @@ def test_exif_orientation_is_applied(tmp_path):
     exif[0x0112] = 6  # rotate 90 degrees clockwise to display
     im.save(tmp_path / "rot.jpg", exif=exif)
     assert load_image(tmp_path / "rot.jpg").shape == (10, 4, 3)
+    opened = Image.open(tmp_path / "rot.jpg")            # a PIL image is turned the same way as its file
+    np.testing.assert_array_equal(load_image(opened), load_image(tmp_path / "rot.jpg"))
+
+
+def test_images_above_the_pixel_cap_are_refused(tmp_path, monkeypatch):
+    import warnings
+
+    from uad_lite import image
+
+    Image.fromarray(_rgb(40, 30)).save(tmp_path / "x.png")
+    opened = Image.open(tmp_path / "x.png")
+    monkeypatch.setattr(image, "MAX_PIXELS", 1000)
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 1000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                   # no DecompressionBombWarning on the way
+        for source in (tmp_path / "x.png", opened, _rgb(40, 30)):
+            with pytest.raises(ImageError, match="megapixels"):
+                load_image(source)
+        monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 500)  # twice Pillow's limit: its error, our message
+        with pytest.raises(ImageError, match="the most uad-lite accepts"):
+            load_image(tmp_path / "x.png")
+    assert load_image(_rgb(20, 30)).shape == (20, 30, 3)
+
+
+def test_large_images_are_converted_a_band_at_a_time(monkeypatch):
+    from uad_lite import image
+
+    rgba = np.random.default_rng(3).integers(0, 256, (61, 17, 4), dtype=np.uint8)
+    pil = Image.fromarray(rgba, "RGBA")
+    whole = load_image(pil)
+    monkeypatch.setattr(image, "BAND_PIXELS", 40)          # bands of two rows
+    np.testing.assert_array_equal(load_image(pil), whole)
+    np.testing.assert_array_equal(load_image(pil.convert("P")), load_image(pil.convert("P").convert("RGBA")))
 
 
 def test_array_dtypes():

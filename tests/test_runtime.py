@@ -87,9 +87,31 @@ def test_save_writes_the_overlay(model, tmp_path):
     m = model.affordance(COFFEE).query("saucer")
     m.save(tmp_path / "o.png")
     np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "o.png")), np.asarray(m.overlay()))
+    m.save(tmp_path / "o.JPEG")
+    assert Image.open(tmp_path / "o.JPEG").format == "JPEG"
+    with pytest.raises(ConfigError, match="cannot write an overlay as .gif2"):
+        m.save(tmp_path / "o.gif2")
+    with pytest.raises(ConfigError, match="cannot write the overlay to"):
+        m.save(tmp_path / "missing" / "o.png")
 
 
-@pytest.mark.parametrize("bad", ["", "  ", None, 7, [], ["ok", ""], ["ok", 3], ("tuple", None)])
+def test_banded_overlay_equals_the_whole_image_formula(monkeypatch):
+    from uad_lite import maps
+
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 255, (37, 23, 3), np.uint8)
+    values = rng.random((37, 23), dtype=np.float32)
+    whole = np.asarray(maps.heat_overlay(image, values, 0.6, vmax=0.8))
+    monkeypatch.setattr(maps, "BAND_PIXELS", 50)         # bands of two rows
+    np.testing.assert_array_equal(np.asarray(maps.heat_overlay(image, values, 0.6, vmax=0.8)), whole)
+    v = np.clip(values / 0.8, 0, 1)
+    weight = (0.6 * v)[..., None]
+    expected = image * (1 - weight) + maps.JET[(v * 255).astype(np.uint8)] * weight
+    np.testing.assert_array_equal(whole, (expected.astype(np.float32) + 0.5).astype(np.uint8))
+
+
+@pytest.mark.parametrize("bad", ["", "  ", None, 7, [], ["ok", ""], ["ok", 3], ("tuple", None), b"handle",
+                                 "\udcff\udcfe handle", ["ok", "lone \ud800 surrogate"], "grasp " * 100])
 def test_bad_instructions(model, bad):
     a = model.affordance(np.zeros((8, 8, 3), np.uint8))
     with pytest.raises(InstructionError):
@@ -154,10 +176,70 @@ def test_thread_setting(monkeypatch):
 
     monkeypatch.setenv("UAD_LITE_NUM_THREADS", "3")
     assert default_num_threads() == 3
-    for bad in ("zero", "0"):
+    for bad in ("zero", "0", "100000"):
         monkeypatch.setenv("UAD_LITE_NUM_THREADS", bad)
         with pytest.raises(ConfigError):
             default_num_threads()
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True, 100_000])
+def test_thread_counts_are_integers_from_one_to_four_per_cpu(tiny_bundle, bad):
+    from uad_lite.runtime import THREADS_PER_CPU, available_cpus
+
+    with pytest.raises(ConfigError, match="num_threads must be"):
+        uad_lite.load(tiny_bundle.path, num_threads=bad)
+    assert uad_lite.load(tiny_bundle.path, num_threads=THREADS_PER_CPU * available_cpus()).num_threads > 0
+
+
+def test_more_distinct_instructions_than_the_text_cache_holds(tiny_bundle, monkeypatch):
+    """One query with more strings than the LRU keeps: each is encoded once, nothing is evicted early."""
+    from uad_lite import runtime
+
+    monkeypatch.setattr(runtime, "TEXT_CACHE_SIZE", 8)
+    monkeypatch.setattr(runtime, "TEXT_BATCH", 3)
+    model = runtime.Model(uad_lite.Bundle.open(tiny_bundle.path))
+    a = model.affordance(COFFEE)
+    texts = [f"part number {i} -- region to grasp" for i in range(20)]
+    maps = a.query(texts + texts[:2])
+    assert len(maps) == 22 and len(model._text_cache) == 8
+    for i in (0, 7, 19):
+        np.testing.assert_allclose(maps[i].array, a.query(texts[i]).array, atol=1e-6)
+    np.testing.assert_array_equal(maps[20].array, maps[0].array)
+
+
+def test_position_tables_are_kept_for_a_bounded_number_of_grids(tiny_bundle, monkeypatch):
+    from uad_lite import runtime
+
+    monkeypatch.setattr(runtime, "POSITION_CACHE_SIZE", 3)
+    model = runtime.Model(uad_lite.Bundle.open(tiny_bundle.path))
+    first = model.features(np.zeros((50, 50, 3), np.uint8)).features
+    for side in range(60, 200, 20):       # seven more grid sizes
+        model.features(np.zeros((side, side + 10, 3), np.uint8))
+    assert len(model._pos_cache) == 3
+    np.testing.assert_array_equal(model.features(np.zeros((50, 50, 3), np.uint8)).features, first)
+
+
+def test_a_huge_map_and_its_png_need_no_full_size_temporaries(model, tmp_path):
+    """The map is upsampled and the overlay blended and written a band of rows at a time: beside the map
+    itself (48 MB at this size), numpy's allocations stay a fraction of one full-size copy (measured: 3 and
+    12 MB; whole-image arithmetic took several times the map's size)."""
+    import tracemalloc
+
+    from uad_lite.maps import AffordanceMap
+
+    image = np.random.default_rng(0).integers(0, 255, (3000, 4000, 3), np.uint8)
+    feats = model.features(image)
+    tracemalloc.start()
+    maps = model.maps(feats, ["handle of the cup -- region to grasp"])
+    _, peak_maps = tracemalloc.get_traced_memory()
+    tracemalloc.reset_peak()
+    before, _ = tracemalloc.get_traced_memory()
+    AffordanceMap(maps[0], image, "h").save(tmp_path / "o.png")
+    _, peak_save = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak_maps < 1.25 * maps.nbytes and peak_save - before < 0.5 * maps.nbytes
+    written = np.asarray(Image.open(tmp_path / "o.png"))
+    np.testing.assert_array_equal(written, np.asarray(AffordanceMap(maps[0], image, "h").overlay()))
 
 
 def test_runtime_never_imports_torch(tiny_bundle):

@@ -10,16 +10,22 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import BundleError, BundleVerificationError
+from .errors import BundleError, BundleVerificationError, ConfigError
 
 FORMAT = "uad-lite-bundle"
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 DEFAULT_BUNDLE = "uad-dinov2s-minilm"
 REQUIRED_SECTIONS = ("preprocess", "backbone", "head", "text_encoder", "files")
+SHA256 = re.compile(r"[0-9a-f]{64}")
+# The files each section names: (section, key, required). Every one must be listed under "files".
+FILE_ROLES = (("backbone", "file", True), ("backbone", "pos_embed", True), ("backbone", "int8_file", False),
+              ("head", "stem", True), ("head", "query", True))
+TEXT_ENCODER_FILES = {"onnx": ("file", "tokenizer"), "openai": ()}
 
 
 def home() -> Path:
@@ -50,9 +56,10 @@ class Bundle:
 
     @classmethod
     def open(cls, path: str | os.PathLike | None = None) -> "Bundle":
-        """Open a bundle (the default one when `path` is None), checking the manifest and file sizes.
+        """Open a bundle (the default one when `path` is None), checking the manifest's shape, that every
+        file it lists stays inside the folder, and their sizes.
 
-        A full sha256 check is :meth:`verify`; sizes alone catch missing and truncated files cheaply.
+        Each file the runtime loads is hashed as it is read (:meth:`read`); :meth:`verify` hashes them all.
         """
         folder = Path(path) if path is not None else default_bundle_path()
         hint = "" if path is not None else " (build it with `uad-lite bundle build`, or set UAD_LITE_BUNDLE)"
@@ -67,24 +74,48 @@ class Bundle:
             raise BundleError(f"unreadable bundle manifest {manifest_path}: {e}") from None
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
             raise BundleError(f"{manifest_path} is not a {FORMAT} manifest")
-        if manifest.get("format_version") != FORMAT_VERSION:
-            raise BundleError(
-                f"bundle format version {manifest.get('format_version')} is not supported "
-                f"(this uad-lite reads version {FORMAT_VERSION}); rebuild the bundle")
-        missing = [k for k in REQUIRED_SECTIONS if k not in manifest]
-        if missing:
-            raise BundleError(f"bundle manifest {manifest_path} lacks {', '.join(missing)}")
+        version = manifest.get("format_version")
+        if not _is_count(version):
+            raise BundleError(f"{manifest_path}: format_version must be an integer, got {version!r}")
+        if version != FORMAT_VERSION:
+            raise BundleError(f"bundle format version {version} is not supported "
+                              f"(this uad-lite reads version {FORMAT_VERSION}); rebuild the bundle")
         bundle = cls(folder, manifest)
+        bundle._check_manifest()
         problems = bundle._problems(hash_files=False)
         if problems:
             raise BundleVerificationError(f"bundle {folder} is damaged: " + "; ".join(problems))
         return bundle
 
     def file(self, name: str) -> Path:
-        """Path of a file listed in the manifest."""
-        if name not in self.manifest["files"]:
+        """Path of a file listed in the manifest, confined to the bundle folder.
+
+        A name must be a plain file name; a symbolic link must stay inside the folder.
+        """
+        if not isinstance(name, str) or name not in self.manifest["files"]:
             raise BundleError(f"bundle {self.path} lists no file {name!r}")
-        return self.path / name
+        if name in ("", ".", "..") or any(c in name for c in "/\\\0"):
+            raise BundleError(f"bundle {self.path} names a file outside its folder: {name!r}")
+        path = self.path / name
+        if path.resolve().parent != self.path.resolve():
+            raise BundleError(f"bundle {self.path}: {name} is a link to a file outside the bundle")
+        return path
+
+    def read(self, name: str) -> bytes:
+        """The bytes of a listed file, once its size and sha256 match the manifest's.
+
+        The runtime loads every graph and table through here, so what it runs is what was hashed.
+        """
+        path = self.file(name)
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise BundleVerificationError(f"bundle {self.path}: cannot read {name}: {e.strerror}") from None
+        meta = self.manifest["files"][name]
+        if len(data) != meta["bytes"] or hashlib.sha256(data).hexdigest() != meta["sha256"]:
+            raise BundleVerificationError(f"bundle {self.path}: {name} does not match its size and sha256 in the "
+                                          f"manifest (damaged or altered); rebuild the bundle")
+        return data
 
     def verify(self) -> None:
         """Check every file's size and sha256 against the manifest; raise on any mismatch."""
@@ -92,10 +123,45 @@ class Bundle:
         if problems:
             raise BundleVerificationError(f"bundle {self.path} failed verification: " + "; ".join(problems))
 
+    def _check_manifest(self) -> None:
+        """Raise BundleError unless every section has the shape the runtime reads."""
+        from . import posembed
+        from .preprocess import Preprocess
+
+        m, where = self.manifest, f"bundle manifest {self.path / MANIFEST}"
+        missing = [k for k in REQUIRED_SECTIONS if k not in m]
+        if missing:
+            raise BundleError(f"{where} lacks {', '.join(missing)}")
+        not_tables = [k for k in REQUIRED_SECTIONS if not isinstance(m[k], dict)]
+        if not_tables:
+            raise BundleError(f"{where}: {', '.join(not_tables)} must be a table (a JSON object)")
+        for name, meta in m["files"].items():
+            if not (isinstance(meta, dict) and _is_count(meta.get("bytes"))
+                    and isinstance(meta.get("sha256"), str) and SHA256.fullmatch(meta["sha256"])):
+                raise BundleError(f"{where}: files[{name!r}] must give its size (\"bytes\") and sha256")
+            self.file(name)
+        try:
+            Preprocess.from_dict(m["preprocess"])
+        except ConfigError as e:
+            raise BundleError(f"{where}: bad preprocess section: {e}") from None
+        kind = m["text_encoder"].get("kind")
+        if kind not in TEXT_ENCODER_FILES:
+            raise BundleError(f"{where} names an unknown text encoder kind {kind!r}")
+        roles = FILE_ROLES + tuple(("text_encoder", key, True) for key in TEXT_ENCODER_FILES[kind])
+        for section, key, required in roles:
+            if key in m[section] or required:
+                name = m[section].get(key)
+                if not isinstance(name, str) or name not in m["files"]:
+                    raise BundleError(f"{where}: {section}.{key} names {name!r}, which is not among its files")
+        if m["backbone"].get("pos_interpolation") not in posembed.MODES:
+            raise BundleError(f"{where}: backbone.pos_interpolation must be one of {', '.join(posembed.MODES)}")
+        if kind == "onnx" and not all(_is_count(m["text_encoder"].get(k, 1), least=1) for k in ("dim", "max_length")):
+            raise BundleError(f"{where}: text_encoder.dim and max_length must be positive integers")
+
     def _problems(self, hash_files: bool) -> list[str]:
         problems = []
         for name, meta in self.manifest["files"].items():
-            path = self.path / name
+            path = self.file(name)
             if not path.is_file():
                 problems.append(f"{name} is missing")
             elif path.stat().st_size != meta["bytes"]:
@@ -107,3 +173,8 @@ class Bundle:
     @property
     def name(self) -> str:
         return self.manifest.get("name", self.path.name)
+
+
+def _is_count(value, least: int = 0) -> bool:
+    """A JSON integer >= `least` (not a bool, not a string of digits)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= least

@@ -3,28 +3,32 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Union
 
 import numpy as np
-from PIL import Image, ImageOps, UnidentifiedImageError
+from PIL import ExifTags, Image, ImageOps, UnidentifiedImageError
 
 from .errors import ImageError
 
 ImageLike = Union[str, os.PathLike, Image.Image, np.ndarray]
 
-# Pillow refuses images above twice this many pixels as decompression bombs; a 100-megapixel photo is
-# still a legitimate input, so the limit is raised, and anything above it is refused with a clear error.
-MAX_PIXELS = 400_000_000
-Image.MAX_IMAGE_PIXELS = MAX_PIXELS // 2
+# The most pixels an input may have. A query holds the image (3 bytes a pixel) and its map (4 bytes a
+# pixel), and writing an overlay adds as much again: about 1 GB at this cap, beside the model.
+MAX_PIXELS = 120_000_000
+# Pillow warns above this many pixels (turned into an error while a file opens) and refuses twice as many.
+Image.MAX_IMAGE_PIXELS = MAX_PIXELS
+BAND_PIXELS = 1 << 18   # huge images are converted, blended and resized this many pixels at a time
 
 
 def load_image(image: ImageLike) -> np.ndarray:
     """Return `image` (a path, a PIL image, or an array) as a contiguous H x W x 3 uint8 RGB array.
 
     Grayscale, RGBA, palette, CMYK and 16-bit images are converted (transparency is composited on
-    white); EXIF orientation is applied to files. Arrays must be uint8, uint16, or float in [0, 1],
-    shaped H x W, H x W x 1, H x W x 3 or H x W x 4. Anything else raises :class:`ImageError`.
+    white); EXIF orientation is applied to files and PIL images. Arrays must be uint8, uint16, or float
+    in [0, 1], shaped H x W, H x W x 1, H x W x 3 or H x W x 4. Anything else, and anything larger than
+    `MAX_PIXELS`, raises :class:`ImageError`.
     """
     if isinstance(image, (str, os.PathLike)):
         return _from_pil(_open(Path(image)))
@@ -35,24 +39,39 @@ def load_image(image: ImageLike) -> np.ndarray:
     raise ImageError(f"expected a path, a PIL.Image or a numpy array, got {type(image).__name__}")
 
 
+def check_size(width: int, height: int) -> None:
+    """Raise :class:`ImageError` for a zero-size image or one above `MAX_PIXELS`."""
+    if width == 0 or height == 0:
+        raise ImageError(f"image has zero size ({width}x{height})")
+    if width * height > MAX_PIXELS:
+        raise ImageError(f"image has {width}x{height} = {width * height / 1e6:.0f} megapixels, more than the "
+                         f"{MAX_PIXELS / 1e6:.0f} uad-lite accepts; downscale it first")
+
+
 def _open(path: Path) -> Image.Image:
     if not path.exists():
         raise ImageError(f"image not found: {path}")
     if path.is_dir():
         raise ImageError(f"image path is a directory: {path}")
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            im = Image.open(path)   # reads the header only: the size is checked before anything is decoded
+        with im:
+            check_size(*im.size)
             im.load()
-            return ImageOps.exif_transpose(im)
-    except Image.DecompressionBombError as e:
-        raise ImageError(f"image too large to decode safely ({path}): {e}") from None
+            return im
+    except (Image.DecompressionBombWarning, Image.DecompressionBombError):
+        raise ImageError(f"image {path} has more than {MAX_PIXELS / 1e6:.0f} megapixels, the most uad-lite "
+                         f"accepts; downscale it first") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise ImageError(f"cannot read image {path}: {e}") from None
 
 
 def _from_pil(im: Image.Image) -> np.ndarray:
-    if im.width == 0 or im.height == 0:
-        raise ImageError(f"image has zero size ({im.width}x{im.height})")
+    check_size(im.width, im.height)
+    if im.getexif().get(ExifTags.Base.Orientation, 1) != 1:
+        im = ImageOps.exif_transpose(im)
     if im.mode.startswith("I"):
         # 16-bit files arrive as I;16* or as I (32-bit) holding 0..65535: scale to 8 bits.
         arr = np.asarray(im).astype(np.int64)
@@ -60,13 +79,22 @@ def _from_pil(im: Image.Image) -> np.ndarray:
         return _from_array(arr.astype(np.uint16) if in_16_bits else _minmax_u8(arr))
     if im.mode == "F":
         return _from_array(_minmax_u8(np.asarray(im)))
+    out = np.empty((im.height, im.width, 3), np.uint8)
+    rows = max(1, BAND_PIXELS // im.width)
+    for top in range(0, im.height, rows):  # a band at a time: a huge image is never held twice over
+        out[top:top + rows] = np.asarray(_rgb(im.crop((0, top, im.width, min(top + rows, im.height)))))
+    return out
+
+
+def _rgb(im: Image.Image) -> Image.Image:
+    """`im` in mode RGB, transparency composited on white."""
     if im.mode == "P":
         im = im.convert("RGBA")
     if im.mode in ("RGBA", "LA", "PA", "RGBa", "La"):
         im = im.convert("RGBA")
         background = Image.new("RGBA", im.size, (255, 255, 255, 255))
         im = Image.alpha_composite(background, im)
-    return np.ascontiguousarray(np.asarray(im.convert("RGB"), dtype=np.uint8))
+    return im if im.mode == "RGB" else im.convert("RGB")
 
 
 def _minmax_u8(arr: np.ndarray) -> np.ndarray:
@@ -80,8 +108,7 @@ def _from_array(arr: np.ndarray) -> np.ndarray:
         arr = arr[:, :, 0]
     if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (3, 4)):
         raise ImageError(f"image array must be H x W, H x W x 3 or H x W x 4, got shape {arr.shape}")
-    if arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise ImageError(f"image has zero size ({arr.shape[1]}x{arr.shape[0]})")
+    check_size(arr.shape[1], arr.shape[0])
     if arr.dtype == np.uint8:
         u8 = arr
     elif arr.dtype == np.uint16:

@@ -3,10 +3,21 @@
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 from PIL import Image
+
+from .errors import ConfigError
+from .image import BAND_PIXELS
+
+# File extensions an overlay can be written as, and Pillow's format for each.
+OVERLAY_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF",
+                   ".tiff": "TIFF", ".bmp": "BMP"}
 
 
 def _jet_lut() -> np.ndarray:
@@ -18,13 +29,63 @@ def _jet_lut() -> np.ndarray:
 JET = _jet_lut()
 
 
-def heat_overlay(image: np.ndarray, values: np.ndarray, alpha: float = 0.6) -> Image.Image:
-    """Blend a jet-coloured map in [0, 1] onto an RGB image, more opaque where the map is high."""
-    values = np.clip(values, 0.0, 1.0)
-    heat = JET[(values * 255).astype(np.uint8)].astype(np.float32)
-    weight = (alpha * values)[..., None]
-    blended = image.astype(np.float32) * (1.0 - weight) + heat * weight
-    return Image.fromarray((blended + 0.5).astype(np.uint8))
+def heat_overlay(image: np.ndarray, values: np.ndarray, alpha: float = 0.6, vmax: float = 1.0) -> Image.Image:
+    """Blend a jet-coloured map (``values / vmax``, clipped to [0, 1]) onto an RGB image, more opaque where
+    the map is high."""
+    out = Image.new("RGB", values.shape[::-1])
+    for top, band in overlay_bands(image, values, alpha, vmax):
+        out.paste(Image.fromarray(band), (0, top))
+    return out
+
+
+def overlay_bands(image: np.ndarray, values: np.ndarray, alpha: float, vmax: float) -> Iterator[tuple[int, np.ndarray]]:
+    """(first row, rows x W x 3 uint8) bands of :func:`heat_overlay`, top to bottom: a huge overlay is
+    computed with temporaries of a band's size."""
+    height, width = values.shape
+    rows = max(1, BAND_PIXELS // width)
+    for top in range(0, height, rows):
+        band = values[top:top + rows] / np.float32(vmax)
+        np.clip(band, 0.0, 1.0, out=band)
+        heat = JET[(band * 255).astype(np.uint8)]
+        weight = (alpha * band)[..., None]
+        blended = image[top:top + rows].astype(np.float32)
+        blended *= 1.0 - weight
+        blended += heat * weight
+        blended += 0.5
+        yield top, blended.astype(np.uint8)
+
+
+def write_png(path: str | os.PathLike, bands: Iterator[tuple[int, np.ndarray]], width: int, height: int) -> None:
+    """Write RGB bands (as :func:`overlay_bands` yields them) to a PNG file as they come, never holding the
+    whole image: each row Sub-filtered, zlib level 1 (faster than Pillow's encoder, within 3 % of its size
+    at its fastest level)."""
+    def chunk(kind: bytes, data: bytes) -> None:
+        f.write(struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data)))
+
+    deflate = zlib.compressobj(1)
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n")
+        chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))  # 8-bit RGB, not interlaced
+        for _, band in bands:
+            rows = band.reshape(len(band), width * 3)
+            filtered = np.empty((len(rows), 1 + width * 3), np.uint8)
+            filtered[:, 0] = 1                                   # filter type Sub: the byte minus its left pixel's
+            filtered[:, 1:4] = rows[:, :3]
+            np.subtract(rows[:, 3:], rows[:, :-3], out=filtered[:, 4:])
+            data = deflate.compress(filtered.tobytes())
+            if data:
+                chunk(b"IDAT", data)
+        chunk(b"IDAT", deflate.flush())
+        chunk(b"IEND", b"")
+
+
+def overlay_format(path: str | os.PathLike) -> str:
+    """Pillow's format for an overlay file, from its extension; :class:`ConfigError` for an unknown one."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in OVERLAY_FORMATS:
+        raise ConfigError(f"cannot write an overlay as {suffix or 'a file without extension'} ({path}); use one of "
+                          f"{', '.join(OVERLAY_FORMATS)}")
+    return OVERLAY_FORMATS[suffix]
 
 
 @dataclass
@@ -55,13 +116,24 @@ class AffordanceMap:
         """The map as a heat overlay on the image (PIL RGB image). With `normalize` the map is divided by
         its maximum first, so that a map whose values are all low still shows where it points;
         ``normalize=False`` draws the values as they are."""
+        return heat_overlay(self.image, self.array, alpha, self._vmax(normalize))
+
+    def _vmax(self, normalize: bool) -> float:
         peak = float(self.array.max())
-        values = self.array / peak if normalize and peak > 0 else self.array
-        return heat_overlay(self.image, values, alpha)
+        return peak if normalize and peak > 0 else 1.0
 
     def save(self, path: str | os.PathLike, alpha: float = 0.6, normalize: bool = True) -> None:
-        """Write the overlay to an image file (PNG, JPEG, ... by extension)."""
-        self.overlay(alpha, normalize).save(path)
+        """Write the overlay to an image file (PNG, JPEG, ... by extension: `OVERLAY_FORMATS`). A PNG is
+        written a band of rows at a time, so a huge map needs no second copy of the image."""
+        fmt = overlay_format(path)
+        try:
+            if fmt == "PNG":
+                h, w = self.array.shape
+                write_png(path, overlay_bands(self.image, self.array, alpha, self._vmax(normalize)), w, h)
+            else:
+                self.overlay(alpha, normalize).save(path, format=fmt)
+        except OSError as e:
+            raise ConfigError(f"cannot write the overlay to {path}: {e.strerror or e}") from None
 
     def __repr__(self) -> str:
         h, w = self.array.shape

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
+from numbers import Integral, Real
 
 import numpy as np
 from PIL import Image
@@ -29,6 +30,18 @@ class Preprocess:
     std: tuple[float, float, float] = IMAGENET_STD
 
     def __post_init__(self):
+        kinds = {"upsample": (_is_number(self.upsample), "a number"),
+                 "max_side": (self.max_side is None or _is_int(self.max_side), "an integer or None"),
+                 "patch_size": (_is_int(self.patch_size) and self.patch_size >= 1, "a positive integer")}
+        for name, (ok, kind) in kinds.items():
+            if not ok:
+                raise ConfigError(f"{name} must be {kind}, got {getattr(self, name)!r}")
+        for name in ("mean", "std"):
+            value = getattr(self, name)
+            if not (isinstance(value, tuple) and len(value) == 3 and all(map(_is_number, value))):
+                raise ConfigError(f"{name} must be three numbers (one per RGB channel), got {value!r}")
+        if min(self.std) <= 0:
+            raise ConfigError(f"std must be positive, got {self.std}")
         if self.upsample <= 0:
             raise ConfigError(f"upsample must be positive, got {self.upsample}")
         if self.max_side is not None and self.max_side < self.patch_size:
@@ -58,8 +71,21 @@ class Preprocess:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Preprocess":
+        if not isinstance(d, dict):
+            raise ConfigError(f"preprocessing settings must be a table, got {type(d).__name__}")
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ConfigError(f"unknown preprocessing setting(s) {', '.join(map(repr, unknown))}")
         d = dict(d)
         for key in ("mean", "std"):
-            if key in d:
+            if isinstance(d.get(key), list):
                 d[key] = tuple(d[key])
         return cls(**d)
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, Integral) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool) and np.isfinite(value)

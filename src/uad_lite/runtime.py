@@ -2,26 +2,47 @@
 
 from __future__ import annotations
 
+import io
 import os
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, replace
-from pathlib import Path
+from numbers import Integral
 from typing import Sequence, overload
 
 import numpy as np
-from PIL import Image
 
 from . import posembed
 from .bundle import Bundle
-from .errors import ConfigError
-from .image import ImageLike, load_image
+from .errors import BundleError, ConfigError
+from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
 from .preprocess import Preprocess
 from .text import check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096
+TEXT_BATCH = 64             # instructions encoded per text encoder call (bounds its memory)
+POSITION_CACHE_SIZE = 64    # position tables kept, one per patch grid
+THREADS_PER_CPU = 4         # the most threads a model may have, per CPU this process may run on
 PRECISIONS = ("fp32", "int8")
+# The inputs each graph of a bundle takes: a graph in the wrong role is refused when the bundle loads.
+GRAPH_INPUTS = {"backbone": ("pixel_values", "pos_embed"), "stem": ("features",), "query": ("stem", "text"),
+                "text": ("input_ids", "attention_mask")}
+
+
+def available_cpus() -> int:
+    """The number of CPUs this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def check_num_threads(n, name: str = "num_threads") -> int:
+    """`n` if it is an integer from 1 to four per CPU, else :class:`ConfigError` (`name` says which setting)."""
+    limit = THREADS_PER_CPU * available_cpus()
+    if not isinstance(n, Integral) or isinstance(n, bool):
+        raise ConfigError(f"{name} must be an integer, got {n!r}")
+    if not 1 <= n <= limit:
+        raise ConfigError(f"{name} must be between 1 and {limit} ({THREADS_PER_CPU} per CPU here), got {n}")
+    return int(n)
 
 
 def default_num_threads() -> int:
@@ -32,20 +53,61 @@ def default_num_threads() -> int:
             n = int(env)
         except ValueError:
             raise ConfigError(f"UAD_LITE_NUM_THREADS must be an integer, got {env!r}") from None
-        if n < 1:
-            raise ConfigError(f"UAD_LITE_NUM_THREADS must be at least 1, got {n}")
-        return n
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return check_num_threads(n, "UAD_LITE_NUM_THREADS")
+    return available_cpus()
+
+
+class LRU:
+    """A thread-safe dict of at most `size` entries that forgets the least recently used first."""
+
+    def __init__(self, size: int):
+        self.size, self._items, self._lock = size, OrderedDict(), threading.Lock()
+
+    def get(self, key):
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+            return self._items.get(key)
+
+    def put(self, key, value) -> None:
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def __len__(self) -> int:
+        return len(self._items)
 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (np.tanh(0.5 * x) + 1.0)  # overflow-free form of 1 / (1 + exp(-x))
 
 
-def upsample_bilinear(grid: np.ndarray, height: int, width: int) -> np.ndarray:
-    """Bilinear resize of a float map to (height, width), like torch's ``align_corners=False``."""
-    resized = Image.fromarray(np.ascontiguousarray(grid, np.float32), mode="F").resize((width, height), Image.BILINEAR)
-    return np.asarray(resized, np.float32)
+def upsample_bilinear(grid: np.ndarray, height: int, width: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear resize of a small float map to (height, width), like torch's ``align_corners=False``.
+
+    Written into `out` (a new float32 array if None) a band of rows at a time, so a huge output needs no
+    temporary of its size.
+    """
+    out = np.empty((height, width), np.float32) if out is None else out
+    grid = np.asarray(grid, np.float32)
+    x0, x1, wx = _taps(grid.shape[1], width)
+    wide = grid[:, x0] * (1.0 - wx) + grid[:, x1] * wx      # rows x width: small
+    y0, y1, wy = _taps(grid.shape[0], height)
+    rows = max(1, BAND_PIXELS // width)
+    for top in range(0, height, rows):
+        band = slice(top, top + rows)
+        w = wy[band, None]
+        np.add(wide[y0[band]] * (1.0 - w), wide[y1[band]] * w, out=out[band])
+    return out
+
+
+def _taps(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Source indices and weight of linear interpolation from n_in to n_out samples (half-pixel centres)."""
+    src = np.clip((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0, n_in - 1)
+    lo = np.floor(src).astype(np.intp)
+    return lo, np.minimum(lo + 1, n_in - 1), (src - lo).astype(np.float32)
 
 
 @dataclass
@@ -73,7 +135,7 @@ class Model:
 
         self.bundle = bundle
         manifest = bundle.manifest
-        self.num_threads = num_threads or default_num_threads()
+        self.num_threads = default_num_threads() if num_threads is None else check_num_threads(num_threads)
         self.precision = precision
         self.preprocess = Preprocess.from_dict(manifest["preprocess"])
         if max_side is not None:
@@ -85,35 +147,42 @@ class Model:
         # Sessions are called in turn (backbone, head, text): spinning threads would steal each other's cores.
         options.add_session_config_entry("session.intra_op.allow_spinning", "0")
 
-        def session(path: Path):
-            return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        def session(role: str, name: str):
+            """A session on the bytes that were hashed, refused unless it takes the inputs of its role."""
+            data = bundle.read(name)
+            try:
+                graph = ort.InferenceSession(data, options, providers=["CPUExecutionProvider"])
+            except Exception as e:  # onnxruntime raises its own classes (InvalidProtobuf, Fail, ...), all bare
+                raise BundleError(f"bundle {bundle.path}: {name} is not a graph onnxruntime can load: {e}") from None
+            inputs = sorted(i.name for i in graph.get_inputs())
+            if inputs != sorted(GRAPH_INPUTS[role]):
+                raise BundleError(f"bundle {bundle.path}: {name} takes inputs {inputs}, the {role} graph takes "
+                                  f"{sorted(GRAPH_INPUTS[role])} (does the manifest name the right file?)")
+            return graph
 
         backbone = manifest["backbone"]
         if precision not in PRECISIONS:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if precision == "int8" and "int8_file" not in backbone:
             raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
-        self._backbone = session(bundle.file(backbone["int8_file" if precision == "int8" else "file"]))
-        self._pos_table = np.load(bundle.file(backbone["pos_embed"]))
+        self._backbone = session("backbone", backbone["int8_file" if precision == "int8" else "file"])
+        self._pos_table = _position_table(bundle, backbone["pos_embed"])
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
-        self._stem = session(bundle.file(head["stem"]))
-        self._query = session(bundle.file(head["query"]))
-        self.text_encoder = text_encoder_from_manifest(bundle, session)
-        self._pos_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._text_cache: OrderedDict[str, np.ndarray] = OrderedDict()
-        self._lock = threading.Lock()
+        self._stem = session("stem", head["stem"])
+        self._query = session("query", head["query"])
+        self.text_encoder = text_encoder_from_manifest(bundle, lambda name: session("text", name))
+        self._pos_cache = LRU(POSITION_CACHE_SIZE)
+        self._text_cache = LRU(TEXT_CACHE_SIZE)
 
     def __repr__(self) -> str:
         return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision})"
 
     def _positions(self, rows: int, cols: int) -> np.ndarray:
-        with self._lock:
-            pos = self._pos_cache.get((rows, cols))
+        pos = self._pos_cache.get((rows, cols))
         if pos is None:
             pos = np.ascontiguousarray(posembed.interpolate(self._pos_table, rows, cols, self._pos_mode), np.float32)
-            with self._lock:
-                self._pos_cache[(rows, cols)] = pos
+            self._pos_cache.put((rows, cols), pos)
         return pos
 
     def features(self, image: ImageLike, preprocess: Preprocess | None = None) -> ImageFeatures:
@@ -131,19 +200,14 @@ class Model:
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
         """(N, D) embeddings of instructions, each string encoded once per process (LRU cache)."""
-        with self._lock:
-            missing = list(dict.fromkeys(t for t in texts if t not in self._text_cache))
-        if missing:
-            vectors = self.text_encoder.encode(missing)
-            with self._lock:
-                for text, vec in zip(missing, vectors):
-                    self._text_cache[text] = vec
-                while len(self._text_cache) > TEXT_CACHE_SIZE:
-                    self._text_cache.popitem(last=False)
-        with self._lock:
-            for t in texts:
-                self._text_cache.move_to_end(t)
-            return np.stack([self._text_cache[t] for t in texts])
+        found = {t: v for t in dict.fromkeys(texts) if (v := self._text_cache.get(t)) is not None}
+        missing = [t for t in dict.fromkeys(texts) if t not in found]
+        for i in range(0, len(missing), TEXT_BATCH):
+            batch = missing[i:i + TEXT_BATCH]
+            for text, vec in zip(batch, self.text_encoder.encode(batch)):
+                found[text] = vec
+                self._text_cache.put(text, vec)
+        return np.stack([found[t] for t in texts])
 
     def logits(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
         """(N, rows, cols) patch-level logits for N instruction embeddings."""
@@ -156,11 +220,26 @@ class Model:
 
     def maps_from_embeddings(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
         h, w = feats.image.shape[:2]
-        return np.stack([upsample_bilinear(sigmoid(g), h, w) for g in self.logits(feats, embeddings)])
+        logits = self.logits(feats, embeddings)
+        maps = np.empty((len(logits), h, w), np.float32)
+        for grid, out in zip(logits, maps):
+            upsample_bilinear(sigmoid(grid), h, w, out=out)
+        return maps
 
     def affordance(self, image: ImageLike) -> "Affordance":
         """Set an image (runs the backbone once) and return an object to query it."""
         return Affordance(image, model=self)
+
+
+def _position_table(bundle: Bundle, name: str) -> np.ndarray:
+    """The pretrained position table (1 x tokens x C float), read without pickle."""
+    try:
+        table = np.load(io.BytesIO(bundle.read(name)), allow_pickle=False)
+    except (ValueError, EOFError, OSError) as e:
+        raise BundleError(f"bundle {bundle.path}: {name} is not a numpy table: {e}") from None
+    if not isinstance(table, np.ndarray) or table.ndim != 3 or table.shape[0] != 1 or table.dtype.kind != "f":
+        raise BundleError(f"bundle {bundle.path}: {name} is not a 1 x tokens x channels position table")
+    return table
 
 
 _MODELS: dict[tuple, Model] = {}
@@ -176,6 +255,8 @@ def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None
     `max_side` overrides the bundle's cap on the image's longest side (pixels after upsampling), trading
     speed for detail.
     """
+    if num_threads is not None:
+        check_num_threads(num_threads)
     opened = Bundle.open(bundle)
     precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
     key = (str(opened.path.resolve()), num_threads, precision, max_side)

@@ -11,9 +11,15 @@ from .errors import BundleError, ConfigError, InstructionError, ProviderError
 
 
 def check_instruction(text) -> str:
-    """Return `text` stripped, or raise :class:`InstructionError` unless it is a non-empty string."""
+    """Return `text` stripped, or raise :class:`InstructionError` unless it is a non-empty string of text
+    (no lone surrogates, which is what undecodable bytes on a command line become)."""
     if not isinstance(text, str):
         raise InstructionError(f"an instruction must be a string, got {type(text).__name__}")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as e:
+        raise InstructionError(f"the instruction is not text: it holds {text[e.start:e.end]!r} at character "
+                               f"{e.start} (bytes that are not UTF-8?)") from None
     stripped = text.strip()
     if not stripped:
         raise InstructionError("the instruction is empty or whitespace only")
@@ -28,19 +34,24 @@ class TextEncoder(Protocol):
 
 
 class OnnxTextEncoder:
-    """A sentence encoder exported to ONNX (token ids -> pooled, L2-normalised embedding) + its tokenizer."""
+    """A sentence encoder exported to ONNX (token ids -> pooled, L2-normalised embedding) + its tokenizer
+    (a ``tokenizers.Tokenizer``). An instruction longer than `max_length` tokens is refused with
+    :class:`InstructionError`, not cut."""
 
-    def __init__(self, session, tokenizer_path: os.PathLike, dim: int, max_length: int):
-        from tokenizers import Tokenizer
-
+    def __init__(self, session, tokenizer, dim: int, max_length: int):
         self.session = session
         self.dim = dim
-        self.tokenizer = Tokenizer.from_file(str(tokenizer_path))
+        self.max_length = max_length
+        self.tokenizer = tokenizer
         self.tokenizer.enable_truncation(max_length=max_length)
         self.tokenizer.enable_padding(pad_id=self.tokenizer.token_to_id("[PAD]") or 0)
 
     def encode(self, texts: Sequence[str]) -> np.ndarray:
         batch = self.tokenizer.encode_batch(list(texts))
+        for text, encoding in zip(texts, batch):
+            if encoding.overflowing:
+                raise InstructionError(f"the instruction {text[:40]!r}... is longer than the text encoder's "
+                                       f"{self.max_length} tokens; shorten it")
         ids = np.asarray([e.ids for e in batch], np.int64)
         mask = np.asarray([e.attention_mask for e in batch], np.int64)
         (emb,) = self.session.run(None, {"input_ids": ids, "attention_mask": mask})
@@ -86,15 +97,26 @@ class OpenAIEmbeddings:
 
 
 def text_encoder_from_manifest(bundle, make_session) -> TextEncoder:
-    """Build the text encoder a bundle's manifest names; `make_session(path)` opens an ONNX session."""
+    """Build the text encoder a bundle's manifest names; `make_session(name)` opens one of its ONNX graphs."""
     spec = bundle.manifest["text_encoder"]
     kind = spec.get("kind")
     if kind == "onnx":
-        return OnnxTextEncoder(make_session(bundle.file(spec["file"])), bundle.file(spec["tokenizer"]),
-                               dim=spec["dim"], max_length=spec.get("max_length", 256))
+        return OnnxTextEncoder(make_session(spec["file"]), _tokenizer(bundle, spec["tokenizer"]), dim=spec["dim"],
+                               max_length=spec.get("max_length", 256))
     if kind == "openai":
         return OpenAIEmbeddings(model=spec["model"], dimensions=spec.get("dimensions"), base_url=spec.get("base_url"))
     raise BundleError(f"bundle {bundle.path} names an unknown text encoder kind {kind!r}")
+
+
+def _tokenizer(bundle, name: str):
+    """The bundle's ``tokenizers`` tokenizer, read through its hash check."""
+    from tokenizers import Tokenizer
+
+    data = bundle.read(name)
+    try:
+        return Tokenizer.from_str(data.decode("utf-8"))
+    except Exception as e:  # UnicodeDecodeError, or the bare Exception tokenizers raises for JSON it cannot read
+        raise BundleError(f"bundle {bundle.path}: {name} is not a tokenizer: {e}") from None
 
 
 def check_instructions(texts) -> list[str]:
