@@ -6,14 +6,18 @@ import shutil
 import subprocess
 import sys
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from PIL import Image
 
 from uad_lite.assets import COFFEE
 
 
 def run(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "uad_lite", *map(str, args)], capture_output=True, text=True,
+    argv = [a if isinstance(a, bytes) else str(a) for a in args]   # bytes: an argument that is not UTF-8
+    return subprocess.run([sys.executable, "-m", "uad_lite", *argv], capture_output=True, text=True,
                           timeout=300, env={**os.environ, **(env or {})})
 
 
@@ -44,7 +48,10 @@ def test_query_errors_are_one_line(tiny_bundle, tmp_path):
     assert_one_line_error(run("query", tmp_path, "x", *b), "is a directory")
     assert_one_line_error(run("query", COFFEE, "   ", *b), "instruction is empty")
     assert_one_line_error(run("query", COFFEE, "x", "--bundle", tmp_path / "none"), "no bundle at")
-    assert_one_line_error(run("query", COFFEE, "x", "--threads", 0, *b), "--threads must be at least 1")
+    assert_one_line_error(run("query", COFFEE, "x", "--threads", 0, *b), "--threads must be between 1 and")
+    assert_one_line_error(run("query", COFFEE, "x", "--threads", 100000, *b), "--threads must be between 1 and")
+    assert_one_line_error(run("query", COFFEE, b"\xff\xfe handle", *b), "the instruction is not text")
+    assert_one_line_error(run("query", COFFEE, "grasp " * 100, *b), "longer than the text encoder's 64 tokens")
     assert_one_line_error(run("query", COFFEE), "required: instruction")
     assert_one_line_error(run("nonsense"), "invalid choice")
 
@@ -66,3 +73,68 @@ def test_bundle_info_and_verify(tiny_bundle, tmp_path):
 def test_bundle_build_if_missing_is_a_no_op_on_a_valid_bundle(tiny_bundle):
     done = run("bundle", "build", "--if-missing", "--out", tiny_bundle.path)
     assert done.returncode == 0 and "already present and valid" in done.stdout
+
+
+def test_bad_output_paths_fail_first_in_one_line(tmp_path):
+    """Checked before anything is computed: here the bundle does not even exist, and the error is the path's."""
+    (tmp_path / "a-file").write_text("x")
+    none = ["--bundle", tmp_path / "no-bundle"]
+    for option, path, message in [
+            ("--out", tmp_path / "missing" / "o.png", "does not exist"),
+            ("--out", tmp_path / "a-file" / "o.png", "does not exist"),
+            ("--out", tmp_path, "is a folder"),
+            ("--out", tmp_path / "o.gif2", "cannot write an overlay as .gif2"),
+            ("--out", tmp_path / "o", "without extension"),
+            ("--npy", tmp_path / "m.txt", "must end in .npy"),
+            ("--npy", tmp_path / "missing" / "m.npy", "does not exist")]:
+        assert_one_line_error(run("query", COFFEE, "x", option, path, *none), message)
+    assert not (tmp_path / "o.gif2").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
+
+
+def test_an_unwritable_output_folder_fails_first(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    target = locked / "o.png"
+    if os.access(locked, os.W_OK):      # root writes anywhere it may: take a folder the kernel refuses
+        target = Path("/sys/uad-lite-test.png")
+        if os.access(target.parent, os.W_OK) and _creatable(target):
+            pytest.skip("no unwritable folder on this machine")
+    assert_one_line_error(run("query", COFFEE, "x", "--out", target, "--bundle", tmp_path / "no-bundle"),
+                          "cannot be written")
+
+
+def _creatable(path):
+    try:
+        path.open("ab").close()
+    except OSError:
+        return False
+    path.unlink()
+    return True
+
+
+def test_damaged_and_escaping_bundles_are_one_line(tiny_bundle, tmp_path):
+    broken = tmp_path / "broken"
+    shutil.copytree(tiny_bundle.path, broken)
+    data = bytearray((broken / "backbone.onnx").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (broken / "backbone.onnx").write_bytes(bytes(data))
+    assert_one_line_error(run("query", COFFEE, "handle", "--bundle", broken), "backbone.onnx does not match")
+    manifest = json.loads((broken / "manifest.json").read_text())
+    manifest["files"]["../../etc/passwd"] = {"bytes": 1, "sha256": "0" * 64}
+    (broken / "manifest.json").write_text(json.dumps(manifest))
+    assert_one_line_error(run("bundle", "verify", broken), "outside its folder")
+
+
+def test_an_image_over_the_pixel_cap_is_refused_from_its_header(tiny_bundle, tmp_path):
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    for side in (11_000, 30_000):   # above the cap, then above twice Pillow's limit: never decoded
+        header = chunk(b"IHDR", struct.pack(">IIBBBBB", side, side, 8, 2, 0, 0, 0))
+        (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + header + chunk(b"IEND", b""))
+        assert_one_line_error(run("query", tmp_path / "huge.png", "handle", "--bundle", tiny_bundle.path),
+                              "megapixels, the most uad-lite accepts")

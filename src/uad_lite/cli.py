@@ -13,7 +13,8 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import UADError
+from .errors import ConfigError, UADError
+from .redact import redact
 
 # Modules that add subcommands; each is imported when the parser is built, so keep them light.
 COMMANDS = (
@@ -62,11 +63,36 @@ def add_parser(sub) -> None:
     verify.set_defaults(func=_bundle_verify)
 
 
-def _query(args) -> int:
-    from .runtime import Affordance, load
+def check_output(path: Path, option: str) -> None:
+    """Raise ConfigError unless `path` can be written (its folder exists and takes files): checked before a
+    command computes anything, so a bad path costs nothing."""
+    if path.is_dir():
+        raise ConfigError(f"{option} {path} is a folder, not a file")
+    if not path.parent.is_dir():
+        raise ConfigError(f"{option} {path}: the folder {path.parent} does not exist")
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as e:
+        raise ConfigError(f"{option} {path} cannot be written: {e.strerror}") from None
+    if not existed:
+        path.unlink()
 
-    if args.threads is not None and args.threads < 1:
-        raise UADError(f"--threads must be at least 1, got {args.threads}")
+
+def _query(args) -> int:
+    from .maps import overlay_format
+    from .runtime import Affordance, check_num_threads, load
+
+    if args.threads is not None:
+        check_num_threads(args.threads, "--threads")
+    if args.out:
+        check_output(args.out, "--out")
+        overlay_format(args.out)
+    if args.npy:
+        if args.npy.suffix != ".npy":
+            raise ConfigError(f"--npy {args.npy} must end in .npy")
+        check_output(args.npy, "--npy")
     model = load(args.bundle, num_threads=args.threads, precision=args.precision, max_side=args.max_side)
     result = Affordance(args.image, model=model).query(args.instruction)
     if args.out:
@@ -74,7 +100,10 @@ def _query(args) -> int:
     if args.npy:
         import numpy as np
 
-        np.save(args.npy, result.array)
+        try:
+            np.save(args.npy, result.array)
+        except OSError as e:
+            raise ConfigError(f"cannot write the map to {args.npy}: {e.strerror or e}") from None
     x, y = result.peak()
     summary = {"image": str(args.image), "instruction": result.instruction, "size": list(result.shape[::-1]),
                "peak": [x, y], "max": round(float(result.array.max()), 4),
@@ -166,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except UADError as e:
-        print(f"uad-lite: error: {e}", file=sys.stderr)
+        message = " ".join(str(e).split())  # one line, whatever the message holds
+        print(f"uad-lite: error: {redact(message)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("uad-lite: interrupted", file=sys.stderr)

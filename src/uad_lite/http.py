@@ -6,6 +6,7 @@ import json
 import time
 
 from .errors import ProviderError
+from .redact import redact
 
 RETRY_STATUS = frozenset({408, 409, 425, 429, 500, 502, 503, 504, 529})
 MAX_RETRY_AFTER = 60.0
@@ -71,10 +72,10 @@ def post_json(url: str, payload: dict, *, headers: dict | None = None, timeout: 
                             pass
                 else:
                     raise ProviderError(
-                        f"{service} answered HTTP {response.status_code}: {_error_message(response)}")
+                        redact(f"{service} answered HTTP {response.status_code}: {_error_message(response)}"))
             if attempt < retries:
                 time.sleep(delay)
-        raise ProviderError(f"{last} (gave up after {retries + 1} attempts)")
+        raise ProviderError(redact(f"{last} (gave up after {retries + 1} attempts)"))
     finally:
         if own_client:
             client.close()
