@@ -8,8 +8,6 @@ so a killed run continues where it stopped and ends with the same weights as an 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -42,31 +40,17 @@ class TrainConfig:
     threads: int = 1          # one torch thread: on two shared cores, two threads ran up to 5x slower
 
 
-def save_atomic(obj, path: Path) -> None:
-    """torch.save to a temporary file beside `path`, then rename onto it."""
-    import torch
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
 def load_checkpoint(path: Path) -> dict:
-    import torch
+    """A policy checkpoint (a `uad_lite.nn.statefile`: no pickle, no code run from the file)."""
+    from ...nn.statefile import load_state
 
     path = Path(path)
     if not path.is_file():
         raise errors.ConfigError(f"no policy checkpoint at {path} (train it with `uad-lite robot train`)")
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:
-        raise errors.ConfigError(f"unreadable policy checkpoint {path}: {e}") from None
+        return load_state(path)
+    except errors.WeightsError as e:
+        raise errors.ConfigError(f"unreadable policy checkpoint: {e}") from None
 
 
 def check_observation_version(state: dict, path: Path) -> None:
@@ -200,6 +184,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
     """
     import torch
 
+    from ...nn.statefile import save_state
     from .. import TASKS
     from ..demos import record_demos
     from ..tasks import get_task
@@ -333,7 +318,7 @@ def train_policy(task: str, obs: str, demos_dir: Path | None = None, checkpoint:
             window = []
             wall += time.perf_counter() - t0
             t0 = time.perf_counter()
-            save_atomic(snapshot(done, done == config.steps), checkpoint)
+            save_state(checkpoint, snapshot(done, done == config.steps))
     if bar is not None:
         bar.close()
     return summary(load_checkpoint(checkpoint), checkpoint)

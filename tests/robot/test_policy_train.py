@@ -91,18 +91,29 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     whole = tmp_path / "whole.pt"
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=whole, model_config=TINY, progress=False,
                  config=TrainConfig(**config))
-    killed = tmp_path / "killed.pt"
-    code = (f"from uad_lite.robot.policy.train import TrainConfig, train_policy\n"
+    killed, ready = tmp_path / "killed.pt", tmp_path / "ready"
+    # The run is killed where it stands after its second checkpoint (step 8): it waits there for the kill, so
+    # the test does not depend on how fast the machine is.
+    code = (f"import pathlib, time\n"
+            f"import uad_lite.nn.statefile as statefile\n"
+            f"from uad_lite.robot.policy.train import TrainConfig, train_policy\n"
+            f"save = statefile.save_state\n"
+            f"def save_then_wait(path, state):\n"
+            f"    save(path, state)\n"
+            f"    if state['step'] == 8:\n"
+            f"        pathlib.Path({str(ready)!r}).touch()\n"
+            f"        time.sleep(600)\n"
+            f"statefile.save_state = save_then_wait\n"
             f"train_policy('insert', 'oracle', demos_dir={str(tiny_demos)!r}, checkpoint={str(killed)!r}, "
             f"model_config={TINY!r}, progress=False, config=TrainConfig(**{config!r}))\n")
     proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "MUJOCO_GL": "egl"})
-    deadline = time.time() + 120
-    while not killed.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
+    deadline = time.time() + 300
+    while not ready.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
     proc.kill()
     proc.wait()
     partial = load_checkpoint(killed)
-    assert not partial["complete"] and 0 < partial["step"] < 40
+    assert not partial["complete"] and partial["step"] == 8
     with pytest.raises(errors.ConfigError, match="unfinished"):
         PolicyAgent(killed)
     with pytest.raises(errors.ConfigError, match="another model"):  # resuming with other model options
@@ -117,6 +128,18 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     with pytest.raises(errors.ConfigError, match="other settings"):
         train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=killed, model_config=TINY,
                      progress=False, config=TrainConfig(**{**config, "steps": 50}))
+
+
+def test_a_policy_checkpoint_with_a_pickled_payload_runs_nothing(tiny_demos, tmp_path):
+    """robot eval|study --checkpoint and training resume read checkpoints without unpickling code."""
+    from hostile import malicious_checkpoint
+
+    evil = malicious_checkpoint(tmp_path / "evil.pt", tmp_path / "owned", complete=True, step=1)
+    with pytest.raises(errors.ConfigError, match="unreadable policy checkpoint"):
+        PolicyAgent(evil)
+    with pytest.raises(errors.ConfigError, match="unreadable policy checkpoint"):
+        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=evil, progress=False)
+    assert not (tmp_path / "owned").exists()
 
 
 def test_a_checkpoint_refuses_demonstrations_recorded_again(tiny_checkpoint, tiny_demos, tmp_path):

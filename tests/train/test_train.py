@@ -148,6 +148,17 @@ def test_training_learns_and_resumes(small_cache, tmp_path):
     assert loaded.config.head == TINY_MODEL.head and (tmp_path / "ck.pt.loss.png").exists()
 
 
+def test_resuming_from_a_pickled_payload_runs_nothing(small_cache, tmp_path):
+    from hostile import malicious_checkpoint
+    from uad_lite.errors import WeightsError
+
+    evil = malicious_checkpoint(tmp_path / "ck.pt", tmp_path / "owned", format="uad-lite-checkpoint", head={})
+    with pytest.raises(WeightsError, match="only tensors and plain values"):
+        train(small_cache, TrainConfig(epochs=1, model=TINY_MODEL), evil, resume=True, progress=False,
+              log=lambda *_: None)
+    assert not (tmp_path / "owned").exists()
+
+
 def test_ddp_with_two_processes_matches_itself(small_cache, tmp_path):
     script = tmp_path / "ddp.py"
     script.write_text(f"""

@@ -1,6 +1,6 @@
 """The whole model in torch, and the checkpoint format that training writes and export reads.
 
-A checkpoint is either a training file (``torch.save`` of a dict with ``format`` ==
+A checkpoint is either a training file (a :mod:`~uad_lite.nn.statefile` of a dict with ``format`` ==
 ``uad-lite-checkpoint``, written by ``uad-lite train``) or a released folder holding ``config.json`` and
 ``head.safetensors``. Both carry the same config: which backbone and text encoder the head was trained
 on, the head's shape and the preprocessing.
@@ -21,6 +21,7 @@ from ..image import ImageLike, load_image
 from ..preprocess import Preprocess
 from .backbones import DinoBackbone, load_backbone
 from .head import FiLMHead, HeadConfig
+from .statefile import load_state
 from .text import load_text_encoder
 
 CHECKPOINT_FORMAT = "uad-lite-checkpoint"
@@ -66,11 +67,8 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         return Checkpoint(ModelConfig.from_dict(doc["model"]), load_file(str(weights)), doc.get("meta", {}))
     if not path.is_file():
         raise WeightsError(f"no checkpoint at {path}")
-    try:
-        doc = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise WeightsError(f"cannot read checkpoint {path}: {e}") from None
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
+    doc = load_state(path)
+    if doc.get("format") != CHECKPOINT_FORMAT:
         raise WeightsError(f"{path} is not a {CHECKPOINT_FORMAT} file")
     return Checkpoint(ModelConfig.from_dict(doc["config"]), doc["head"], doc.get("meta", {}))
 

@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from ..errors import ConfigError, WeightsError
 from ..nn.head import FiLMHead
 from ..nn.model import CHECKPOINT_FORMAT, Checkpoint, ModelConfig
+from ..nn.statefile import load_state, save_state
 from .cache import CacheConfig, FeatureCache
 from .data import SplitConfig
 
@@ -167,7 +168,7 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
     history: list[dict] = []
     start = 0
     if resume and out.exists():
-        state = torch.load(out, map_location="cpu", weights_only=False)
+        state = load_state(out)
         if state.get("format") != CHECKPOINT_FORMAT or "train_state" not in state:
             raise WeightsError(f"{out} is not a resumable training checkpoint")
         head.load_state_dict(state["head"])
@@ -249,10 +250,7 @@ def _save(out: Path, head, optimizer, scheduler, config: TrainConfig, history, m
            "meta": _meta(meta, config, history),
            "train_state": {"epoch": epoch, "optimizer": optimizer.state_dict(),
                            "scheduler": scheduler.state_dict() if scheduler else None, "history": history}}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    torch.save(doc, tmp)
-    os.replace(tmp, out)
+    save_state(out, doc)
 
 
 def plot_history(history: list[dict], path: Path) -> None:
