@@ -1,26 +1,27 @@
 """`uad-lite annotate ...` from the command line: a folder of meshes to a dataset and a contact sheet."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import threading
+import time
+from pathlib import Path
 
 import pytest
 from PIL import Image
 
 from uad_lite.annotate.dataset import AnnotationDataset
 from uad_lite.cli import main
+from wire import ScriptedServer
+
+GOOD = 'ANSWER: {"handle of the mug -- region to grasp and lift": "Red"}'
 
 
 @pytest.fixture
 def mesh_folder(tmp_path):
-    import trimesh
-
-    obj = tmp_path / "meshes" / "mug" / "m1"
-    obj.mkdir(parents=True)
-    trimesh.creation.cylinder(radius=0.04, height=0.1).export(obj / "body.obj")
-    trimesh.creation.box((0.024, 0.016, 0.06),
-                         transform=trimesh.transformations.translation_matrix([0.052, 0, 0])).export(obj / "handle.obj")
-    return tmp_path / "meshes"
+    return mug_meshes(tmp_path / "meshes", ["m1"])
 
 
 def annotate_args(mesh_folder, out, tiny_bundle):
@@ -50,6 +51,8 @@ def test_annotate_and_show(mesh_folder, tmp_path, tiny_bundle, capsys):
     (["--vlm", "nope"], "no vlm plugin named 'nope'"),
     (["--vlm-option", "min_points"], "KEY=VALUE"),
     (["--limit", "0"], "--limit must be at least 1"),
+    (["--threads", "0"], "threads must be between 1 and"),
+    (["--threads", "100000"], "threads must be between 1 and"),
 ])
 def test_bad_input_is_one_line_and_exit_2(extra, message, mesh_folder, tmp_path, tiny_bundle):
     args = annotate_args(mesh_folder, tmp_path / "o", tiny_bundle) + extra
@@ -66,35 +69,90 @@ def test_show_unknown_object(tmp_path):
     assert proc.returncode == 2 and "no finished object 'x/y'" in proc.stderr
 
 
-def test_killed_run_resumes_without_losing_or_redoing_work(tmp_path, tiny_bundle):
-    """SIGKILL the real command once an object is finished; the rerun keeps it and does the rest."""
-    import os
-    import signal
-    import time
-
+def mug_meshes(folder, names):
+    """A folder source of mugs (a cylinder body, a box handle), one a little taller than the one before."""
     import trimesh
 
-    meshes = tmp_path / "meshes" / "mug"
-    for i in range(3):
-        obj = meshes / f"m{i}"
+    for i, name in enumerate(names):
+        obj = folder / "mug" / name
         obj.mkdir(parents=True)
         trimesh.creation.cylinder(radius=0.04, height=0.1 + 0.01 * i).export(obj / "body.obj")
         trimesh.creation.box((0.024, 0.016, 0.06),
                              transform=trimesh.transformations.translation_matrix([0.052, 0, 0])).export(obj / "handle.obj")
-    out = tmp_path / "data"
-    cmd = [sys.executable, "-m", "uad_lite", *annotate_args(tmp_path / "meshes", out, tiny_bundle)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "objects").glob("*/meta.json")):
+    return folder
+
+
+def live_in_group(pgid):
+    """Pids of the processes of a process group that still live (zombies excluded), from /proc."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            state, _, group = stat.read_text().rsplit(")", 1)[1].split()[:3]
+        except (OSError, ValueError):
+            continue
+        if int(group) == pgid and state != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def wait_for(condition, seconds=600):
+    deadline = time.time() + seconds
+    while not condition() and time.time() < deadline:
         time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    finished = {p.parent.name: p.stat().st_mtime_ns for p in (out / "objects").glob("*/meta.json")}
-    assert 1 <= len(finished) < 3
-    rerun = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=120)
+    return condition()
+
+
+def vlm_args(server):
+    """The openai provider against the local server, without cache, one ask per object."""
+    return ["--vlm", "openai", "--vlm-option", f"base_url={server.url}/v1", "--vlm-option", "api_key=k",
+            "--vlm-option", "cache=off", "--vlm-option", "max_asks=1"]
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_killed_run_leaves_no_process_and_resumes_without_losing_or_redoing_work(tmp_path, tiny_bundle, jobs):
+    """SIGKILL the real command once one object is finished and every job waits on the VLM (a local server
+    that answers the first request and holds the others): no worker outlives it, and the rerun keeps the
+    finished object and does the rest. The kill comes at a known point, however fast the machine is."""
+    out, gate = tmp_path / "data", threading.Event()
+    with ScriptedServer("openai", [("answer", GOOD), ("block", gate, GOOD)]) as server:
+        meshes = mug_meshes(tmp_path / "meshes", ["m0", "m1", "m2"])
+        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, out, tiny_bundle), "--jobs", str(jobs),
+               *vlm_args(server)]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            assert wait_for(lambda: list((out / "objects").glob("*/meta.json")) and len(server.requests) == jobs + 1)
+        finally:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+        assert wait_for(lambda: not live_in_group(proc.pid), 60), live_in_group(proc.pid)   # workers died too
+        gate.set()
+        finished = {p.parent.name: p.stat().st_mtime_ns for p in (out / "objects").glob("*/meta.json")}
+        assert len(finished) == 1 and len(server.requests) == jobs + 1
+        rerun = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     summary = json.loads(rerun.stdout.strip().splitlines()[-1])
-    assert summary["done"] == 3 - len(finished) and summary["skipped"] == len(finished)
+    assert summary["done"] == 2 and summary["skipped"] == 1
     assert {n: (out / "objects" / n / "meta.json").stat().st_mtime_ns for n in finished} == finished
     assert len(AnnotationDataset(out)) == 3 * 3 and not (out / ".partial").exists()
     assert len((out / "manifest.jsonl").read_text().splitlines()) == 9
+
+
+def test_ctrl_c_stops_the_workers_and_ends_in_one_line(tmp_path, tiny_bundle):
+    gate = threading.Event()
+    with ScriptedServer("openai", [("block", gate, GOOD)]) as server:
+        meshes = mug_meshes(tmp_path / "meshes", ["m0", "m1"])
+        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, tmp_path / "d", tiny_bundle), "--jobs", "2",
+               *vlm_args(server)]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        try:
+            assert wait_for(lambda: len(server.requests) == 2)      # both workers wait on the VLM
+            os.killpg(proc.pid, signal.SIGINT)                      # what Ctrl-C in a terminal does
+            _, err = proc.communicate(timeout=120)
+        finally:
+            proc.kill()
+            gate.set()
+    assert proc.returncode == 130
+    lines = [line for line in err.splitlines() if "GLFW" not in line and "warnings.warn" not in line]
+    assert lines == ["uad-lite: interrupted"], err
+    assert wait_for(lambda: not live_in_group(proc.pid), 60)

@@ -8,10 +8,20 @@ import numpy as np
 import pytest
 
 from uad_lite.annotate.assets import Asset
-from uad_lite.annotate.dataset import MANIFEST, AnnotationDataset
+from uad_lite.annotate.dataset import MANIFEST, AnnotationDataset, read_meta
 from uad_lite.annotate.fusion import backproject
-from uad_lite.annotate.pipeline import annotate_object, run
+from uad_lite.annotate.pipeline import AnnotateConfig, annotate_object, run
 from uad_lite.errors import ConfigError
+from wire import ScriptedServer
+
+GOOD = 'ANSWER: {"handle of the mug -- region to grasp and lift": "Red"}'
+
+
+def openai_config(config, base_url, tmp_path, **options):
+    """`config` with the openai provider at `base_url` (a local server speaking its wire format)."""
+    return replace(config, vlm="openai", vlm_options={"base_url": base_url, "api_key": "test-key", "max_asks": 1,
+                                                       "backoff": 0.01, "cache": str(tmp_path / "vlm-cache"),
+                                                       **options})
 
 
 def test_one_object_end_to_end(mug_asset, small_config, tmp_path):
@@ -125,3 +135,65 @@ def test_views_backproject_consistently(mug_asset):
     assert seen[0].mean() > 0.97              # a view's own points pass its depth test
     assert seen[1:].any(0).mean() > 0.5       # and most are seen again from other views
     assert os.environ["MUJOCO_GL"] == "egl"
+
+
+@pytest.mark.parametrize("damage", ['{"id": "test/mu', "[]", '{"id": "test/mug"}', "\udcff"])
+def test_a_finished_object_whose_meta_is_damaged_is_done_again(mug_asset, small_config, tmp_path, damage):
+    assert run([mug_asset], small_config, tmp_path, jobs=1, progress=False).done == 1
+    meta = tmp_path / "objects" / "test__mug" / "meta.json"
+    meta.write_bytes(damage.encode("utf-8", "surrogateescape"))
+    again = run([mug_asset], small_config, tmp_path, jobs=1, progress=False)
+    assert (again.done, again.skipped) == (1, 0)
+    assert read_meta(meta.parent)["id"] == "test/mug"
+    assert len((tmp_path / MANIFEST).read_text().splitlines()) == 4 and len(AnnotationDataset(tmp_path)) == 4
+
+
+def test_retry_failed_asks_the_vlm_again(mug_asset, small_config, tmp_path):
+    with ScriptedServer("openai", [("answer", "I cannot tell")]) as server:
+        config = openai_config(small_config, server.url + "/v1", tmp_path)
+        assert run([mug_asset], config, tmp_path / "out", jobs=1, progress=False).failed == 1
+        assert run([mug_asset], config, tmp_path / "out", jobs=1, progress=False).skipped == 1
+        assert len(server.requests) == 1
+        server.script = [("answer", GOOD)]
+        retried = run([mug_asset], config, tmp_path / "out", jobs=1, retry_failed=True, progress=False)
+        assert retried.done == 1 and len(server.requests) == 2      # asked, not served the cached refusal
+    meta = read_meta(tmp_path / "out" / "objects" / "test__mug")
+    assert meta["vlm"]["usage"] == {"asks": 1, "cached": 0} and not list((tmp_path / "out" / "failed").glob("*.json"))
+    assert [i["text"] for i in meta["instructions"]] == ["handle of the mug -- region to grasp and lift"]
+
+
+def test_credentials_in_a_base_url_are_never_written(mug_asset, small_config, tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:                    # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        closed = s.getsockname()[1]
+    broken = openai_config(small_config, f"http://alice:s3cret@127.0.0.1:{closed}/v1?key=k3y", tmp_path, retries=0)
+    summary = run([mug_asset], broken, tmp_path / "out", jobs=1, progress=False)
+    (reason,) = summary.failures.values()
+    assert "cannot reach openai at http://***@127.0.0.1" in reason and "s3cret" not in summary.text()
+    with ScriptedServer("openai", [("answer", GOOD)]) as server:
+        port = server.url.rsplit(":", 1)[1]
+        config = openai_config(small_config, f"http://alice:s3cret@127.0.0.1:{port}/v1", tmp_path)
+        assert run([mug_asset], config, tmp_path / "out", jobs=1, retry_failed=True, progress=False).done == 1
+    meta = read_meta(tmp_path / "out" / "objects" / "test__mug")
+    assert meta["settings"]["vlm_options"]["base_url"] == f"http://***@127.0.0.1:{port}/v1"
+    written = [p for p in (tmp_path / "out").rglob("*") if p.is_file() and p.suffix in (".json", ".jsonl")]
+    assert len(written) >= 3
+    for path in written + list((tmp_path / "vlm-cache").rglob("*.json")):
+        text = path.read_text()
+        assert "s3cret" not in text and "k3y" not in text and "test-key" not in text, path
+
+
+def test_a_runaway_answer_is_capped(mug_asset, small_config, tmp_path):
+    pairs = ", ".join(f'"part {i} of the mug -- region to touch": "Red"' for i in range(500))
+    with ScriptedServer("openai", [("answer", "ANSWER: {" + pairs + "}")]) as server:
+        result = annotate_object(mug_asset, openai_config(small_config, server.url + "/v1", tmp_path), tmp_path)
+    assert result.status == "done" and result.instructions == 16
+    assert len(list((tmp_path / "objects" / "test__mug" / "maps").iterdir())) == 16 * 4
+
+
+@pytest.mark.parametrize("threads", [0, -1, 2.5, 100_000])
+def test_bad_thread_counts_fail_before_any_work(threads):
+    with pytest.raises(ConfigError, match="threads must be"):
+        AnnotateConfig(threads=threads)

@@ -38,10 +38,10 @@ REPLIES = {"openai": openai_reply, "anthropic": anthropic_reply, "gemini": gemin
 class ScriptedServer:
     """Answers requests from a script of steps, then repeats the last one. Steps:
     ("answer", text) | ("status", code, message) | ("raw", body text) | ("sleep", seconds, text) |
-    ("json", object)."""
+    ("json", object) | ("block", threading.Event, text): answer once the event is set."""
 
     def __init__(self, api: str, script):
-        self.api, self.script, self.requests = api, list(script), []
+        self.api, self.script, self.requests, self.lock = api, list(script), [], threading.Lock()
         server = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -51,11 +51,15 @@ class ScriptedServer:
             def do_POST(self):
                 length = int(self.headers.get("content-length", 0))
                 body = self.rfile.read(length)
-                server.requests.append({"path": self.path, "headers": dict(self.headers), "json": json.loads(body)})
-                step = server.script.pop(0) if len(server.script) > 1 else server.script[0]
+                with server.lock:
+                    server.requests.append({"path": self.path, "headers": dict(self.headers), "json": json.loads(body)})
+                    step = server.script.pop(0) if len(server.script) > 1 else server.script[0]
                 kind = step[0]
                 if kind == "sleep":
                     time.sleep(step[1])
+                    return self._send(200, json.dumps(REPLIES[server.api](step[2])))
+                if kind == "block":
+                    step[1].wait()
                     return self._send(200, json.dumps(REPLIES[server.api](step[2])))
                 if kind == "answer":
                     return self._send(200, json.dumps(REPLIES[server.api](step[1])))
@@ -79,6 +83,7 @@ class ScriptedServer:
                     pass
 
         self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
         self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
         self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
 

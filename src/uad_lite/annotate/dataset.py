@@ -82,10 +82,10 @@ class ObjectWriter:
         write_json(self.tmp / "meta.json", meta)
         final = self.root / OBJECTS / self.slug
         final.parent.mkdir(parents=True, exist_ok=True)
-        if (final / "meta.json").exists():
+        if read_meta(final) is not None:
             shutil.rmtree(self.tmp)
             return final
-        if final.exists():                 # a stale folder without meta.json: not a finished object
+        if final.exists():                 # a stale folder without a readable meta.json: not a finished object
             shutil.rmtree(final)
         os.replace(self.tmp, final)
         return final
@@ -112,12 +112,24 @@ def manifest_rows(meta: dict) -> list[dict]:
     return rows
 
 
+META_KEYS = ("id", "slug", "category", "source", "licence", "instructions", "views")
+
+
+def read_meta(folder: Path) -> dict | None:
+    """An object folder's meta.json, or None when it is missing, unreadable or damaged: then the object is
+    not finished, and the next run does it again."""
+    try:
+        meta = json.loads((Path(folder) / "meta.json").read_text())
+    except (OSError, ValueError):          # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        return None
+    return meta if isinstance(meta, dict) and all(k in meta for k in META_KEYS) else None
+
+
 def finished_metas(root: Path) -> Iterator[dict]:
     for path in sorted((Path(root) / OBJECTS).glob("*/meta.json")):
-        try:
-            yield json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
+        meta = read_meta(path.parent)
+        if meta is not None:
+            yield meta
 
 
 def rebuild_manifest(root: Path) -> int:

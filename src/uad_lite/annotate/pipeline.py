@@ -6,9 +6,11 @@ with a process pool (``local``) or a Ray cluster (``ray``), a progress bar and a
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
+import signal
+import sys
+import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass, field, replace
@@ -18,11 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, ProviderError, UADError
+from ..redact import public_options, redact
+from ..runtime import available_cpus, check_num_threads
 from . import dataset as ds
 from .assets import Asset
 from .similarity import DEFAULT_SIMILARITY, affordance_scores, check_similarity
+from .vlm import MAX_INSTRUCTIONS
 
-SECRET_WORDS = ("key", "token", "secret", "password")
+PR_SET_PDEATHSIG = 1       # prctl(2): the signal a process gets when its parent dies
 STAGES = ("load", "render", "parts", "backbone", "fusion", "clustering", "vlm", "maps", "write")
 
 
@@ -58,17 +63,19 @@ class AnnotateConfig:
     seed: int = 0
 
     def public(self) -> dict:
-        """The settings as a dict fit to be written down: secrets (api keys, tokens) left out."""
+        """The settings as a dict fit to be written down: secrets (api keys, tokens, a URL's password) left out."""
         d = asdict(self)
         d.pop("threads")
         for key in ("vlm_options", "view_selector_options", "clusterer_options", "part_labeller_options"):
-            d[key] = {k: v for k, v in d[key].items() if not any(w in k.lower() for w in SECRET_WORDS)}
+            d[key] = public_options(d[key])
         return d
 
     def __post_init__(self):
         if self.views < 1 or self.size < 32 or self.feature_side < 14 or self.max_points < 10 or self.mu <= 0:
             raise ConfigError("need views >= 1, size >= 32, feature_side >= 14, max_points >= 10 and mu > 0")
         check_similarity(self.similarity)
+        if self.threads is not None:
+            check_num_threads(self.threads, "threads")
 
 
 @dataclass
@@ -134,6 +141,7 @@ def annotate_object(asset: Asset, config: AnnotateConfig, out: str | os.PathLike
         if not isinstance(e, UADError):
             frame = traceback.extract_tb(e.__traceback__)[-1]
             reason += f" (at {Path(frame.filename).name}:{frame.lineno})"
+        reason = redact(reason)
         ds.write_json(out / ds.FAILED / f"{asset.slug}.json",
                       {"id": asset.id, "category": asset.category, "source": asset.source, "reason": reason,
                        "stage": state["stage"],
@@ -197,11 +205,15 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
         best = int(selector.rank(views, region_images, asset.category)[0])
         shown = np.asarray(overlay(views.rgb[best], region_images[best], alpha=1.0))
     with stage("vlm"):
+        failed_before = (out / ds.FAILED / f"{asset.slug}.json").is_file()   # retried: really ask again
         request = RegionRequest(asset, asset.category, views.rgb[best], shown, colours, named_parts,
-                                point_part if named_parts else None, regions)
+                                point_part if named_parts else None, regions, fresh=failed_before)
         answer = provider.propose(request)
         by_colour = {c: r for r, c in enumerate(colours)}
-        pairs = [(text, colour, by_colour[colour]) for text, colour in answer.items() if colour in by_colour]
+        pairs = [(text, colour, by_colour[colour]) for text, colour in answer.items()
+                 if colour in by_colour and isinstance(text, str)]
+        dropped = max(0, len(pairs) - MAX_INSTRUCTIONS)     # any provider: a runaway answer costs no more
+        pairs = pairs[:MAX_INSTRUCTIONS]
         if not pairs:
             raise ProviderError(f"{config.vlm}: the answer names no region of this object")
         usage = dict(getattr(provider, "last_usage", {}) or {})
@@ -256,7 +268,8 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
             "regions": {"count": len(colours), "colours": colours,
                         "link": [int(np.bincount(point_link[regions == r]).argmax()) for r in range(len(colours))],
                         "points": np.bincount(regions, minlength=len(colours)).tolist()},
-            "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer, "usage": usage},
+            "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer, "usage": usage,
+                    "dropped": dropped},
             "instructions": instructions,
             "points": {"count": int(len(xyz)), "file": "points.npz"},
             "features": {"file": "features.npz", "dtype": "float16", "dims": int(fused.shape[1])},
@@ -330,7 +343,7 @@ def pending(assets: list[Asset], out: Path, retry_failed: bool = False) -> tuple
     """(assets still to do, number already finished or failed and not retried)."""
     todo, skipped = [], 0
     for a in assets:
-        done = (out / ds.OBJECTS / a.slug / "meta.json").is_file()
+        done = ds.read_meta(out / ds.OBJECTS / a.slug) is not None
         failed = (out / ds.FAILED / f"{a.slug}.json").is_file()
         if done or (failed and not retry_failed):
             skipped += 1
@@ -354,7 +367,7 @@ def run(assets: list[Asset], config: AnnotateConfig, out: str | os.PathLike, exe
     ds.rebuild_manifest(out)
     todo, skipped = pending(assets, out, retry_failed)
     summary = Summary(skipped=skipped)
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cpus = available_cpus()
     jobs = max(1, min(jobs or cpus, max(len(todo), 1)))
     if config.threads is None:
         config = replace(config, threads=max(1, cpus // jobs))
@@ -364,8 +377,7 @@ def run(assets: list[Asset], config: AnnotateConfig, out: str | os.PathLike, exe
         for result in _execute(todo, config, out, executor, jobs, ray_address):
             summary.add(result)
             if result.status == "done":
-                meta = json.loads((out / ds.OBJECTS / result.slug / "meta.json").read_text())
-                ds.append_manifest(out, meta)
+                ds.append_manifest(out, ds.read_meta(out / ds.OBJECTS / result.slug))
             bar.set_postfix(done=summary.done, failed=summary.failed)
             bar.update(1)
     finally:
@@ -383,36 +395,70 @@ def run(assets: list[Asset], config: AnnotateConfig, out: str | os.PathLike, exe
 def _execute(todo, config, out, executor, jobs, ray_address):
     if not todo:
         return
-    if executor == "local":
-        if jobs == 1:
-            for asset in todo:
-                yield annotate_object(asset, config, out)
-            return
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        from concurrent.futures.process import BrokenProcessPool
-
-        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_worker_init, initargs=(env,)) as pool:
-            futures = [pool.submit(annotate_object, a, config, str(out)) for a in todo]
-            try:
-                for f in as_completed(futures):
-                    yield f.result()
-            except BrokenProcessPool:
-                raise UADError("a worker process died; rerun the same command to resume") from None
-            finally:
-                for f in futures:
-                    f.cancel()
+    if executor == "local" and jobs == 1:
+        for asset in todo:
+            yield annotate_object(asset, config, out)
+    elif executor == "local":
+        yield from _execute_pool(todo, config, out, jobs)
     elif executor == "ray":
         yield from _execute_ray(todo, config, out, jobs, ray_address)
     else:
         raise ConfigError(f"executor must be local or ray, not {executor!r}")
 
 
-def _worker_init(env: dict) -> None:
+def _execute_pool(todo, config, out, jobs):
+    """`jobs` worker processes; none outlives this generator, nor this process (see `_worker_init`)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
+    others = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init, initargs=(env, os.getpid()))
+    finished, workers = False, set()
+    try:
+        futures = [pool.submit(annotate_object, a, config, str(out)) for a in todo]
+        workers = set(multiprocessing.active_children()) - others
+        try:
+            for f in as_completed(futures):
+                yield f.result()
+        except BrokenProcessPool:
+            raise UADError("a worker process died; rerun the same command to resume") from None
+        finished = True
+    finally:
+        pool.shutdown(wait=finished, cancel_futures=True)
+        if not finished:      # interrupted (Ctrl-C, an error): stop the objects under way now
+            for worker in workers:
+                worker.kill()
+
+
+def _worker_init(env: dict, parent: int) -> None:
+    """Set up a pool worker: its environment, and its end with the parent's. A parent killed outright runs
+    no cleanup, so each worker sees to it: Linux kills it with the parent (PR_SET_PDEATHSIG); elsewhere a
+    thread checks every second that the parent lives. Ctrl-C is the parent's to handle (it stops the pool)."""
     for k, v in env.items():
         os.environ.setdefault(k, v)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if not _kill_me_with_my_parent():
+        threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:    # the parent died before the lines above
+        os._exit(1)
+
+
+def _kill_me_with_my_parent() -> bool:
+    """Ask Linux to SIGKILL this process when its parent dies; False where that cannot be asked."""
+    if sys.platform != "linux":
+        return False
+    import ctypes
+
+    return ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL) == 0
+
+
+def _exit_with(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
 
 
 def _execute_ray(todo, config, out, jobs, ray_address):

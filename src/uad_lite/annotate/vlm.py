@@ -40,6 +40,7 @@ class RegionRequest:
     parts: list[str] = field(default_factory=list)   # named parts of the asset ([] when not split)
     point_parts: np.ndarray | None = None            # part index of each point
     point_regions: np.ndarray | None = None          # region index of each point
+    fresh: bool = False               # the object failed before: ask anew, do not replay cached replies
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,10 @@ class Turn:
     role: str
     text: str
     images: tuple[bytes, ...] = ()
+
+
+MAX_INSTRUCTIONS = 16          # instructions kept from one answer (each costs a map per view)
+MAX_INSTRUCTION_CHARS = 300    # a region description and its task; far below the text encoder's 256 tokens
 
 
 class AnswerError(ValueError):
@@ -68,8 +73,9 @@ def b64(data: bytes) -> str:
 def parse_answer(text: str, colours: list[str]) -> tuple[dict[str, str], list[str]]:
     """({instruction: colour}, problems) from a reply; raises :class:`AnswerError` if nothing is usable.
 
-    Colours are matched case-insensitively to `colours`; pairs naming another colour are dropped and
-    reported in `problems`.
+    Colours are matched case-insensitively to `colours`; pairs naming another colour, instructions longer
+    than `MAX_INSTRUCTION_CHARS` and pairs beyond the first `MAX_INSTRUCTIONS` are dropped and reported
+    in `problems`.
     """
     if not isinstance(text, str) or "ANSWER:" not in text:
         raise AnswerError('the reply has no "ANSWER: " followed by a dict')
@@ -94,6 +100,12 @@ def parse_answer(text: str, colours: list[str]) -> tuple[dict[str, str], list[st
         if name is None:
             problems.append(f"{colour!r} is not one of the colours {list(colours)}")
             continue
+        if len(key) > MAX_INSTRUCTION_CHARS:
+            problems.append(f"{key[:40]!r}... is longer than {MAX_INSTRUCTION_CHARS} characters")
+            continue
+        if len(answer) == MAX_INSTRUCTIONS:
+            problems.append(f"the answer has more than {MAX_INSTRUCTIONS} pairs; the first {MAX_INSTRUCTIONS} are kept")
+            break
         answer[" ".join(key.split())] = name
     if not answer:
         raise AnswerError("; ".join(problems) or "the answer names no region")
@@ -184,10 +196,10 @@ class ChatProvider:
                                      for t in turns]}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
-    def ask(self, system: str, turns: list[Turn]) -> str:
-        """`complete`, through the cache."""
+    def ask(self, system: str, turns: list[Turn], fresh: bool = False) -> str:
+        """`complete`, through the cache (read unless `fresh`; every reply is written)."""
         key = self.cache_key(system, turns)
-        if self.cache is not None:
+        if self.cache is not None and not fresh:
             hit = self.cache.get(key)
             if hit is not None:
                 self.last_usage["cached"] += 1
@@ -206,7 +218,7 @@ class ChatProvider:
         images = (png_bytes(request.image), png_bytes(request.overlay))
         turns = [Turn("user", prompts.user_prompt(request.colours, request.category, self.user_prompt), images)]
         for attempt in range(self.max_asks):
-            reply = self.ask(self.system_prompt, turns)
+            reply = self.ask(self.system_prompt, turns, fresh=request.fresh)
             try:
                 answer, problems = parse_answer(reply, request.colours)
             except AnswerError as e:
