@@ -17,7 +17,7 @@ ImageLike = Union[str, os.PathLike, Image.Image, np.ndarray]
 # The most pixels an input may have. A query holds the image (3 bytes a pixel) and its map (4 bytes a
 # pixel), and writing an overlay adds as much again: about 1 GB at this cap, beside the model.
 MAX_PIXELS = 120_000_000
-# Pillow warns above this many pixels (turned into an error while a file opens) and refuses twice as many.
+# Pillow warns above this many pixels (an error while uad-lite opens a file) and refuses twice as many.
 Image.MAX_IMAGE_PIXELS = MAX_PIXELS
 BAND_PIXELS = 1 << 18   # huge images are converted, blended and resized this many pixels at a time
 
@@ -55,12 +55,12 @@ def _open(path: Path) -> Image.Image:
         raise ImageError(f"image path is a directory: {path}")
     try:
         with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # Pillow's notes on damaged files: the file loads, or it raises
             warnings.simplefilter("error", Image.DecompressionBombWarning)
-            im = Image.open(path)   # reads the header only: the size is checked before anything is decoded
-        with im:
-            check_size(*im.size)
-            im.load()
-            return im
+            with Image.open(path) as im:        # reads the header: the size is checked before anything is decoded
+                check_size(*im.size)
+                im.load()
+                return im
     except (Image.DecompressionBombWarning, Image.DecompressionBombError):
         raise ImageError(f"image {path} has more than {MAX_PIXELS / 1e6:.0f} megapixels, the most uad-lite "
                          f"accepts; downscale it first") from None
