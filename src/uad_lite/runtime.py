@@ -11,6 +11,7 @@ from numbers import Integral
 from typing import Sequence, overload
 
 import numpy as np
+from PIL import Image
 
 from . import posembed
 from .bundle import Bundle
@@ -89,13 +90,19 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 def upsample_bilinear(grid: np.ndarray, height: int, width: int, out: np.ndarray | None = None) -> np.ndarray:
-    """Bilinear resize of a small float map to (height, width), like torch's ``align_corners=False``.
+    """Bilinear resize of a float map to (height, width), like torch's ``align_corners=False``.
 
-    Written into `out` (a new float32 array if None) a band of rows at a time, so a huge output needs no
-    temporary of its size.
+    Enlarging, the usual case, is written into `out` (a new float32 array if None) a band of rows at a time,
+    so a huge output needs no temporary of its size; shrinking is Pillow's (antialiased) bilinear filter.
     """
-    out = np.empty((height, width), np.float32) if out is None else out
     grid = np.asarray(grid, np.float32)
+    if height < grid.shape[0] or width < grid.shape[1]:
+        shrunk = Image.fromarray(np.ascontiguousarray(grid), mode="F").resize((width, height), Image.BILINEAR)
+        if out is None:
+            return np.asarray(shrunk, np.float32)
+        out[...] = np.asarray(shrunk, np.float32)
+        return out
+    out = np.empty((height, width), np.float32) if out is None else out
     x0, x1, wx = _taps(grid.shape[1], width)
     wide = grid[:, x0] * (1.0 - wx) + grid[:, x1] * wx      # rows x width: small
     y0, y1, wy = _taps(grid.shape[0], height)
