@@ -37,3 +37,24 @@ def test_default_bundle_builds_with_parity_and_follows_the_instruction(default_b
     # Task-conditioned: the two instructions light up different places.
     assert np.abs(handle.array - inside.array).max() > 0.2
     assert handle.peak() != inside.peak()
+
+
+# The coffee photo's parts, in pixels of the 600 x 400 image: the mug's handle and the coffee's surface.
+HANDLE_BOX = (190, 220, 265, 310)  # x0, y0, x1, y1
+COFFEE_ELLIPSE = (288, 145, 85, 52)  # centre x, y and semi-axes
+
+
+@pytest.mark.slow
+def test_default_bundle_finds_the_handle_and_the_coffee(default_bundle):
+    import uad_lite
+    from uad_lite.assets import COFFEE
+
+    a = uad_lite.load(default_bundle.path).affordance(COFFEE)
+    handle, inside = a.query(["handle of the mug -- region to grasp and lift",
+                              "inside of the cup -- region that holds the liquid"])
+    x, y = handle.peak()
+    x0, y0, x1, y1 = HANDLE_BOX
+    assert x0 <= x <= x1 and y0 <= y <= y1, f"handle peak at {(x, y)}"
+    x, y = inside.peak()
+    cx, cy, rx, ry = COFFEE_ELLIPSE
+    assert ((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2 <= 1, f"coffee peak at {(x, y)}"

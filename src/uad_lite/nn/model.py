@@ -74,13 +74,17 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 
 
 def save_head_folder(folder: str | Path, checkpoint: Checkpoint) -> Path:
-    """Write the released form of a checkpoint: ``config.json`` + ``head.safetensors``."""
+    """Write the released form of a checkpoint: ``config.json`` + ``head.safetensors`` (without the
+    training machine's data path)."""
     from safetensors.torch import save_file
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     save_file({k: v.contiguous() for k, v in checkpoint.head_state.items()}, str(folder / "head.safetensors"))
-    doc = {"format": CHECKPOINT_FORMAT, "model": checkpoint.config.to_dict(), "meta": checkpoint.meta}
+    meta = dict(checkpoint.meta)
+    if "data" in meta:
+        meta["data"] = {k: v for k, v in meta["data"].items() if k != "path"}
+    doc = {"format": CHECKPOINT_FORMAT, "model": checkpoint.config.to_dict(), "meta": meta}
     (folder / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
     return folder
 

@@ -15,7 +15,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from ..errors import ConfigError, WeightsError
-from ..nn.head import FiLMHead
+from ..nn.head import FiLMHead, HeadConfig
 from ..nn.model import CHECKPOINT_FORMAT, Checkpoint, ModelConfig
 from ..nn.statefile import load_state, save_state
 from .cache import CacheConfig, FeatureCache
@@ -58,6 +58,9 @@ class TrainConfig:
             raise ConfigError(f"bad training config: {e}") from None
 
 
+ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=0.1,
+             model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1))), cache=CacheConfig(slots=10, negatives=2))
+
 # The released code's and the paper's hyper-parameters (see docs/training.md), and this project's default,
 # sized for about two hours on two CPU cores.
 PRESETS = {
@@ -66,11 +69,10 @@ PRESETS = {
                             splits=SplitConfig(val_objects=0.1)),
     "paper": TrainConfig(epochs=30, batch_size=8, lr=1e-3, lr_step=None),
     # Room datasets (`uad-lite annotate rooms`): the shipped model trains on every group (every category),
-    # the held-out study on training rooms only, without its held-out phrasings.
-    "rooms": TrainConfig(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, train_groups=("train", "heldout"),
-                         cache=CacheConfig(slots=10, negatives=2), splits=SplitConfig(novel_instruction=0.0)),
-    "rooms-study": TrainConfig(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, train_groups=("train",),
-                               cache=CacheConfig(slots=10, negatives=2), splits=SplitConfig(novel_instruction=0.15)),
+    # the held-out study on training rooms only, without its held-out phrasings. Both use a pointwise head
+    # (1 x 1 kernels) and the localization term: better on the rendered held-out views (docs/training.md).
+    "rooms": TrainConfig(**ROOMS, train_groups=("train", "heldout"), splits=SplitConfig(novel_instruction=0.0)),
+    "rooms-study": TrainConfig(**ROOMS, train_groups=("train",), splits=SplitConfig(novel_instruction=0.15)),
 }
 
 
