@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from uad_lite.atomic import write_json
+
 
 def physics_rate(model, data, steps: int = 3000) -> float:
     import mujoco
@@ -101,12 +103,6 @@ def timings(task: str, size: tuple[int, int]) -> dict:
     return row
 
 
-def save_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
-
-
 def success_chart(success: dict, path: Path) -> None:
     import matplotlib
 
@@ -162,7 +158,7 @@ def main(argv=None) -> int:
                   f"| {r['tracking_deg_mean']:.2f} / {r['tracking_deg_max']:.2f} |")
         results["bare_arm_steps_per_s"] = arm
         if args.out:
-            save_json(args.out, results)
+            write_json(args.out, results, indent=2)
     if args.success:
         success = results.setdefault("success", {})
         for t in args.tasks:
@@ -175,7 +171,7 @@ def main(argv=None) -> int:
                                 "failed_seeds": [o["seed"] for o in r["outcomes"] if not o["success"]],
                                 "mean_episode_s": float(np.mean([o["wall_s"] for o in r["outcomes"]]))}
                 if args.out:
-                    save_json(args.out, results)
+                    write_json(args.out, results, indent=2)
         print("\n| task | setting | expert success | failed seeds | mean episode s |")
         print("|---|---|---|---|---|")
         for key, r in success.items():

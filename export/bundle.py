@@ -10,6 +10,7 @@ from pathlib import Path
 
 import uad_lite
 from uad_lite.assets import EXAMPLES
+from uad_lite.atomic import write_atomic
 from uad_lite.bundle import DEFAULT_BUNDLE, FORMAT, FORMAT_VERSION, MANIFEST, Bundle, sha256_file
 from uad_lite.errors import UADError
 from uad_lite.nn.model import Checkpoint, TorchAffordanceModel, load_checkpoint
@@ -117,6 +118,4 @@ def _export_all(model: TorchAffordanceModel, meta: dict, folder: Path, name: str
 
 
 def _write_manifest(folder: Path, manifest: dict) -> None:
-    tmp = folder / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
-    tmp.replace(folder / MANIFEST)
+    write_atomic(folder / MANIFEST, json.dumps(manifest, indent=2) + "\n")

@@ -12,15 +12,13 @@ A PNG contact sheet of each episode is written beside it.
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .. import errors
+from ..atomic import atomic_path, write_json
 
 
 def run_expert_episode(env, seed: int, on_keyframe=None, arrangement: int | None = None) -> dict:
@@ -63,21 +61,6 @@ def evaluate_expert(task: str, setting: str, trials: int, seed: int = 0, progres
     env.close()
     return {"task": task, "setting": setting, "trials": trials,
             "success_rate": sum(o["success"] for o in outcomes) / trials, "outcomes": outcomes}
-
-
-def atomic_save_npz(path: Path, **arrays) -> None:
-    """np.savez_compressed to a temporary file beside `path`, then rename onto it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int = 0,
@@ -125,18 +108,17 @@ def record_demos(task: str, out: Path, n: int, setting: str = "train", seed: int
         cam_info = env.camera_info()
         path = out / f"episode_{s:05d}.npz"
         arrays = {k: np.stack(v) if k not in ("instruction", "part") else np.array(v) for k, v in frames.items()}
-        atomic_save_npz(path, **arrays, cameras=np.array(names), success=result["success"], seed=s,
-                        arrangement=wanted[s],
-                        intrinsics=np.stack([cam_info[c]["intrinsics"] for c in names]),
-                        extrinsics=np.stack([cam_info[c]["extrinsics"] for c in names]),
-                        final_proprio=result["final_obs"]["proprio"], task=task, setting=setting)
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays, cameras=np.array(names), success=result["success"], seed=s,
+                                arrangement=wanted[s],
+                                intrinsics=np.stack([cam_info[c]["intrinsics"] for c in names]),
+                                extrinsics=np.stack([cam_info[c]["extrinsics"] for c in names]),
+                                final_proprio=result["final_obs"]["proprio"], task=task, setting=setting)
         Image.fromarray(contact_sheet(arrays["rgb"], arrays["part_mask"])).save(path.with_suffix(".png"))
     env.close()
     meta = {"task": task, "setting": setting, "episodes": [f"episode_{s:05d}.npz" for s in seeds],
             "cameras": names, "camera_size": list(camera_size), "balanced": balanced}
-    tmp = out / "index.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=2))
-    os.replace(tmp, out / "index.json")
+    write_json(out / "index.json", meta, indent=2)
     return [out / name for name in meta["episodes"]]
 
 
@@ -185,9 +167,8 @@ def render_episode(task: str, setting: str, out: Path, seed: int = 0, every: int
     result = run_expert_episode(env, seed)
     frames.extend([Image.fromarray(env.render())] * fps)  # hold the final state for a second
     env.close()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=round(1000 / fps), loop=0)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=round(1000 / fps),
+                       loop=0)
     return {"task": task, "setting": setting, "seed": seed, "success": result["success"], "frames": len(frames),
             "out": str(out)}

@@ -17,6 +17,7 @@ import tempfile
 import numpy as np
 
 from .. import errors
+from ..atomic import write_atomic
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -69,10 +70,7 @@ def resolved_urdf(kinematics_only: bool = False) -> str:
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     path = os.path.join(tempfile.gettempdir(), f"uad_lite_panda_{digest}.urdf")
     if not os.path.exists(path):  # written once per content, atomically
-        fd, tmp = tempfile.mkstemp(prefix="uad_lite_panda_", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
+        write_atomic(path, text)
     return path
 
 

@@ -17,8 +17,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ... import errors
+from ...atomic import atomic_path
 from ..cameras import depth_to_world
-from ..demos import atomic_save_npz, episode_arrangement
+from ..demos import episode_arrangement
 from . import robot_home
 from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_VERSIONS, BackboneViews, bundle_fingerprint, \
     geometry_channels, needs_robot_mask, object_mask, proprio_features, rotation_matrix, visual_input
@@ -128,7 +129,8 @@ def cached_backbone_views(files: list[Path], model, cache_dir: Path, low, high, 
                for image, obj, pts, text in zip(rgb, objects, points, instructions)]
         entry = {"affordance": np.stack(aff).astype(np.float16),
                  "dinov2": np.stack([views.dinov2(frame) for frame in rgb]).astype(np.float16)}
-        atomic_save_npz(path, **entry, digest=digest)
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, **entry, digest=digest)
         out.append({"affordance": entry["affordance"].astype(np.float32), "dinov2": entry["dinov2"]})
     return out
 

@@ -11,13 +11,13 @@ trial also leaves a PNG of what the policy saw: one column per camera, per keyfr
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ... import errors
+from ...atomic import write_json
 from . import check_observation, default_checkpoint
 from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask
 from .train import check_observation_version, load_checkpoint
@@ -114,13 +114,6 @@ def _save_sheet(seen: list, path: Path) -> None:
     Image.fromarray(contact_sheet(np.stack(rows))).save(path)
 
 
-def _write_json(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1))
-    os.replace(tmp, path)
-
-
 def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: int = 0,
                     checkpoint: Path | None = None, bundle=None, record: Path | None = None,
                     progress: bool = False, threads: int = 2, sheets: Path | None = None,
@@ -164,7 +157,7 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
                 sheet = None if sheets is None else Path(sheets) / f"{task}-{setting}-{obs}-{s:05d}.png"
                 done[s] = run_episode(env, agent, s, sheet=sheet)
                 if record is not None:
-                    _write_json(Path(record), {**key, "outcomes": sorted(done.values(), key=lambda o: o["seed"])})
+                    write_json(record, {**key, "outcomes": sorted(done.values(), key=lambda o: o["seed"])})
             outcomes.append(done[s])
             if bar is not None:
                 bar.update(1)

@@ -11,14 +11,14 @@ training run it has records of: one run moves a cell by far more than 15 trials'
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ...atomic import atomic_path, write_atomic, write_json
 from .. import TASKS
 from . import OBSERVATIONS, STUDY_SETTINGS, robot_home, seed_suffix
-from .evaluate import _write_json, evaluate_policy
+from .evaluate import evaluate_policy
 from .train import TrainConfig, load_checkpoint, summary, train_policy
 
 NOVEL = ("instance", "category", "instruction")  # the settings the target averages over (with pose apart)
@@ -120,12 +120,10 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
               "training_runs": {f"{t}/{s}/{o}": len(runs) for (t, s, o), runs in records.items()},
               "mean_per_setting": means, "mean_novel": novel, "trainings": trainings}
     out_dir.mkdir(parents=True, exist_ok=True)
-    _write_json(out_dir / "results.json", result)
+    write_json(out_dir / "results.json", result)
     text = "\n".join(lines) + "\n"
     for path in [out_dir / "table.md"] + ([Path(table)] if table else []):
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        write_atomic(path, text)
     runs = sorted(set(result["training_runs"].values())) or [1]
     if runs == [1]:
         per_cell = f"{trials} trials each"
@@ -163,8 +161,6 @@ def bar_chart(means: dict, observations: list[str], per_cell: str, path: Path) -
     ax.legend(ncol=len(observations), fontsize=8, loc="upper right", frameon=False)
     ax.spines[["top", "right"]].set_visible(False)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
-    os.replace(tmp, path)

@@ -8,8 +8,6 @@ so a killed run continues where it stopped and ends with the same weights as an 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -17,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import errors
+from ...atomic import atomic_path
 from ..cameras import mirror_order
 from . import check_observation, default_checkpoint, default_demos_dir
 from .data import EULER
@@ -46,15 +45,8 @@ def save_atomic(obj, path: Path) -> None:
     """torch.save to a temporary file beside `path`, then rename onto it."""
     import torch
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def load_checkpoint(path: Path) -> dict:

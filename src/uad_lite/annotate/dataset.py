@@ -31,6 +31,7 @@ from typing import Callable, Iterator
 import numpy as np
 from PIL import Image
 
+from ..atomic import atomic_path, write_json
 from ..errors import ConfigError
 
 FORMAT = "uad-lite-annotations"
@@ -40,14 +41,6 @@ OBJECTS, FAILED, PARTIAL, MANIFEST = "objects", "failed", ".partial", "manifest.
 
 
 # -- writing ------------------------------------------------------------------------------------------
-
-def write_json(path: Path, data) -> None:
-    """Write JSON atomically (temp file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
-
 
 def save_png(path: Path, array: np.ndarray) -> None:
     """uint8 (L or RGB) or uint16 (I;16) PNG, lossless."""
@@ -122,15 +115,12 @@ def finished_metas(root: Path) -> Iterator[dict]:
 
 def rebuild_manifest(root: Path) -> int:
     """Rewrite manifest.jsonl from the finished objects (atomically); returns the row count."""
-    root = Path(root)
-    tmp = root / f".{MANIFEST}.{os.getpid()}.tmp"
     n = 0
-    with open(tmp, "w") as f:
+    with atomic_path(Path(root) / MANIFEST) as tmp, open(tmp, "w") as f:
         for meta in finished_metas(root):
             for row in manifest_rows(meta):
                 f.write(json.dumps(row) + "\n")
                 n += 1
-    os.replace(tmp, root / MANIFEST)
     return n
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_json
 from ..errors import ConfigError, ProviderError, UADError
 from . import dataset as ds
 from .assets import Asset
@@ -134,7 +135,7 @@ def annotate_object(asset: Asset, config: AnnotateConfig, out: str | os.PathLike
         if not isinstance(e, UADError):
             frame = traceback.extract_tb(e.__traceback__)[-1]
             reason += f" (at {Path(frame.filename).name}:{frame.lineno})"
-        ds.write_json(out / ds.FAILED / f"{asset.slug}.json",
+        write_json(out / ds.FAILED / f"{asset.slug}.json",
                       {"id": asset.id, "category": asset.category, "source": asset.source, "reason": reason,
                        "stage": state["stage"],
                        "time": datetime.now(timezone.utc).isoformat(timespec="seconds")})
@@ -375,7 +376,7 @@ def run(assets: list[Asset], config: AnnotateConfig, out: str | os.PathLike, exe
         except OSError:
             pass
         summary.seconds = time.perf_counter() - start
-        ds.write_json(out / "summary.json", {**asdict(summary), "objects_per_hour": summary.objects_per_hour,
+        write_json(out / "summary.json", {**asdict(summary), "objects_per_hour": summary.objects_per_hour,
                                              "executor": executor, "jobs": jobs, "config": config.public()})
     return summary
 

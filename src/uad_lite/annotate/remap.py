@@ -19,6 +19,7 @@ from typing import Iterator
 
 import numpy as np
 
+from ..atomic import write_json
 from ..errors import ConfigError
 from . import dataset as ds
 from .similarity import affordance_scores, check_similarity
@@ -82,7 +83,7 @@ def remap_object(folder: Path, similarity: str) -> bool:
     meta["maps"] = {"similarity": similarity, "folder": new,
                     "remapped": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     meta.setdefault("settings", {})["similarity"] = similarity
-    ds.write_json(folder / "meta.json", meta)    # the switch
+    write_json(folder / "meta.json", meta)    # the switch
     shutil.rmtree(folder / current, ignore_errors=True)
     return True
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from ..atomic import write_json
 from ..errors import ConfigError, ProviderError
 from . import prompts
 from .assets import Asset
@@ -116,11 +117,7 @@ class ResponseCache:
             return None
 
     def put(self, key: str, reply: str, meta: dict) -> None:
-        path = self._path(key)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"reply": reply, **meta}))
-        os.replace(tmp, path)
+        write_json(self._path(key), {"reply": reply, **meta}, indent=None)
 
 
 def default_cache_dir() -> Path:

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path, write_atomic
 from ..maps import heat_overlay
 from ..metrics import HIGHER_IS_BETTER
 from .baselines import MODEL
-from .store import write_atomic
 
 LABELS = {"kld": "KLD", "sim": "SIM", "nss": "NSS", "nss_0.5": "NSS-0.5", "auc": "AUC", "auc_judd": "AUC-Judd",
           "peak_hit": "peak hit", "top_precision": "top-1% precision"}
@@ -189,7 +189,7 @@ def figure_grid(evaluation, entries: list, path: Path) -> None:
         caption = [where[:48]] + textwrap.wrap(record["text"], 44)[:2]
         axes[row][0].set_xlabel("\n".join(caption), fontsize=6.5)
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, format="png")
 
 
 def write_report(evaluation, folder: str | Path, summary: dict) -> list[Path]:
@@ -199,9 +199,8 @@ def write_report(evaluation, folder: str | Path, summary: dict) -> list[Path]:
     figures = []
     for page, start in enumerate(range(0, len(evaluation.figures), ROWS_PER_FIGURE), 1):
         name = f"figures-{page:02d}.png"
-        tmp = folder / f".{name}.tmp.png"
-        figure_grid(evaluation, evaluation.figures[start:start + ROWS_PER_FIGURE], tmp)
-        tmp.replace(folder / name)
+        with atomic_path(folder / name) as tmp:
+            figure_grid(evaluation, evaluation.figures[start:start + ROWS_PER_FIGURE], tmp)
         figures.append(name)
     for stale in folder.glob("figures-*.png"):  # pages left by an earlier run with more figures
         if stale.name not in figures:

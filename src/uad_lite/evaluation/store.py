@@ -6,7 +6,8 @@
   short by a kill is dropped on the next start).
 - ``maps/<index>.npz``: image, ground truth and every method's map for the items drawn for the figures.
 
-Everything else the report writes goes through :func:`write_atomic` (a temp file, then a rename).
+Everything else the report writes goes through :func:`uad_lite.atomic.write_atomic` (a temp file, then a
+rename).
 """
 
 from __future__ import annotations
@@ -14,29 +15,14 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_atomic
 from ..errors import ConfigError
 
 RUN, ITEMS, MAPS = "run.json", "items.jsonl", "maps"
-
-
-def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write a file so that it is either absent, the old version, or complete."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class MemoryStore:

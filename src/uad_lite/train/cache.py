@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..atomic import atomic_path, write_atomic, write_json
 from ..errors import ConfigError
 from .composite import Backgrounds, ObjectView, SceneComposer
 from .targets import process_targets
@@ -67,12 +68,6 @@ class ViewRef:
     category: str
     instructions: list[str]
     load: Callable[[], ObjectView]
-
-
-def _atomic_json(path: Path, doc) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1))
-    os.replace(tmp, path)
 
 
 class FeatureCache:
@@ -130,9 +125,9 @@ def build_cache(folder: str | os.PathLike, views: Sequence[ViewRef], splits: dic
     else:
         done = 0
         np.save(folder / "embeddings.npy", np.asarray(embed(instructions), np.float32))
-        _atomic_json(folder / "instructions.json", instructions)
+        write_json(folder / "instructions.json", instructions)
         (folder / "scenes.jsonl").write_text("")
-        _atomic_json(meta_path, {**identity, "done": 0})
+        write_json(meta_path, {**identity, "done": 0})
     feats = np.memmap(folder / "features.f16", np.float16, "r+" if done else "w+", shape=(n, dim, rows, cols))
     targets = np.memmap(folder / "targets.f16", np.float16, "r+" if done else "w+", shape=(n, slots, rows, cols))
     slot_path = folder / "slots.npy"
@@ -162,12 +157,10 @@ def build_cache(folder: str | os.PathLike, views: Sequence[ViewRef], splits: dic
         if (i + 1) % 32 == 0 or i + 1 == n:
             feats.flush()
             targets.flush()
-            np.save(slot_path.with_suffix(".tmp.npy"), slot_index)
-            os.replace(slot_path.with_suffix(".tmp.npy"), slot_path)
-            tmp = folder / "scenes.jsonl.tmp"
-            tmp.write_text("\n".join(scenes_log) + "\n")
-            os.replace(tmp, folder / "scenes.jsonl")
-            _atomic_json(meta_path, {**identity, "done": i + 1})
+            with atomic_path(slot_path) as tmp, open(tmp, "wb") as f:
+                np.save(f, slot_index)
+            write_atomic(folder / "scenes.jsonl", "\n".join(scenes_log) + "\n")
+            write_json(meta_path, {**identity, "done": i + 1})
         bar.update(1)
     bar.close()
     if previews:

@@ -21,6 +21,7 @@ import numpy as np
 from PIL import Image
 
 from ..annotate.dataset import AnnotationDataset, AnnotationItem
+from ..atomic import write_atomic, write_json
 from ..errors import ConfigError
 from .cache import ViewRef
 from .composite import ObjectView
@@ -48,9 +49,7 @@ class Splits:
     novel_instructions: list[str]
 
     def save(self, path: Path) -> None:
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(asdict(self), indent=1))
-        os.replace(tmp, path)
+        write_json(path, asdict(self))
 
     @classmethod
     def load(cls, path: Path) -> "Splits":
@@ -149,7 +148,5 @@ def write_heldout(dataset: AnnotationDataset, splits: Splits, out: str | os.Path
             rows.append({"image": f"images/{stem}.png", "mask": f"masks/{mask_name}", "instruction": item.instruction,
                          "split": split, "object": item.object_id, "category": item.category, "part": item.part})
             counts[split] += 1
-    tmp = out / "annotations.jsonl.tmp"
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    os.replace(tmp, out / "annotations.jsonl")
+    write_atomic(out / "annotations.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     return dict(counts)

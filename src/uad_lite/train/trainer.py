@@ -14,6 +14,7 @@ import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 
+from ..atomic import atomic_path
 from ..errors import ConfigError, WeightsError
 from ..nn.head import FiLMHead
 from ..nn.model import CHECKPOINT_FORMAT, Checkpoint, ModelConfig
@@ -249,10 +250,8 @@ def _save(out: Path, head, optimizer, scheduler, config: TrainConfig, history, m
            "meta": _meta(meta, config, history),
            "train_state": {"epoch": epoch, "optimizer": optimizer.state_dict(),
                            "scheduler": scheduler.state_dict() if scheduler else None, "history": history}}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    torch.save(doc, tmp)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        torch.save(doc, tmp)
 
 
 def plot_history(history: list[dict], path: Path) -> None:
@@ -272,7 +271,6 @@ def plot_history(history: list[dict], path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
