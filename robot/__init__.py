@@ -11,9 +11,9 @@ Needs the ``robot`` extra (mujoco, placo, pybullet, gymnasium, scipy).
 
 from __future__ import annotations
 
-import os
+from ..headless import use_headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
+use_headless_gl()  # before anything imports mujoco
 
 TASKS = ("pour", "open", "insert")
 # The paper's evaluation settings (Sec. IV-B) plus the training distribution; open has no "instruction".

@@ -16,9 +16,6 @@ from .. import errors
 from .geometry import look_at, quat_wxyz
 from .panda import VISUAL_GROUP
 
-# Headless rendering: EGL works on a plain CPU (Mesa llvmpipe); it must be chosen before mujoco is imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])  # MuJoCo cameras look along -z with y up
 
 

@@ -1,8 +1,8 @@
-import os
-
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is first imported
+from uad_lite.headless import use_headless_gl
+
+use_headless_gl()  # before mujoco is first imported
 
 pytest.importorskip("mujoco")
 pytest.importorskip("placo")

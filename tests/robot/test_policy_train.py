@@ -1,5 +1,4 @@
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -95,7 +94,7 @@ def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
     code = (f"from uad_lite.robot.policy.train import TrainConfig, train_policy\n"
             f"train_policy('insert', 'oracle', demos_dir={str(tiny_demos)!r}, checkpoint={str(killed)!r}, "
             f"model_config={TINY!r}, progress=False, config=TrainConfig(**{config!r}))\n")
-    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "MUJOCO_GL": "egl"})
+    proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
     while not killed.exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)

@@ -6,9 +6,9 @@ cloud and clustered, instructions and their regions from a VLM provider plugin (
 docs/annotation.md; the dataset is read with :class:`AnnotationDataset`.
 """
 
-import os
+from ..headless import use_headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")   # before anything imports mujoco: headless rendering
+use_headless_gl()  # before anything imports mujoco
 
 from .assets import Asset  # noqa: E402
 from .dataset import AnnotationDataset, AnnotationItem  # noqa: E402

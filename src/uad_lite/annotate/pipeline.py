@@ -19,6 +19,7 @@ import numpy as np
 
 from ..atomic import write_json
 from ..errors import ConfigError, ProviderError, UADError
+from ..headless import use_headless_gl
 from . import dataset as ds
 from .assets import Asset
 from .similarity import DEFAULT_SIMILARITY, affordance_scores, check_similarity
@@ -393,7 +394,7 @@ def _execute(todo, config, out, executor, jobs, ray_address):
         from concurrent.futures import ProcessPoolExecutor, as_completed
         from concurrent.futures.process import BrokenProcessPool
 
-        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
+        env = {"MUJOCO_GL": use_headless_gl(), "OMP_NUM_THREADS": str(config.threads)}
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=_worker_init, initargs=(env,)) as pool:
             futures = [pool.submit(annotate_object, a, config, str(out)) for a in todo]
@@ -423,7 +424,7 @@ def _execute_ray(todo, config, out, jobs, ray_address):
         raise ConfigError("--executor ray needs ray: pip install 'uad-lite[ray]'") from None
     started = not ray.is_initialized()
     if started:
-        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(config.threads)}
+        env = {"MUJOCO_GL": use_headless_gl(), "OMP_NUM_THREADS": str(config.threads)}
         kwargs = {"address": ray_address} if ray_address else {"num_cpus": jobs, "include_dashboard": False}
         ray.init(**kwargs, runtime_env={"env_vars": env}, log_to_driver=False, configure_logging=False)
     try:

@@ -15,8 +15,6 @@ import numpy as np
 from ..errors import AssetError
 from .scene import VISIBLE_GROUP, ObjectScene
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 ELEVATIONS = (20.0, 40.0, 60.0)
 BACKGROUND = (255, 255, 255)
 

@@ -18,8 +18,6 @@ import numpy as np
 from ..errors import AssetError
 from .assets import DEFAULT_PART, Asset, part_of
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 VISIBLE_GROUP = 2      # the object's visual geoms are moved to this geom group; all others are hidden
 HIDDEN_GROUP = 5
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off", ".dae", ".3mf")
