@@ -6,17 +6,15 @@ Light at import time: the simulator is imported only when a command runs.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from ..cli import print_result
 from ..errors import ConfigError
 
 
 def add_parser(sub) -> None:
-    from ..cli import _Parser
-
     robot = sub.add_parser("robot", help="simulated Panda tasks: expert demos, success rates, animations")
-    rsub = robot.add_subparsers(dest="robot_command", required=True, parser_class=_Parser)
+    rsub = robot.add_subparsers(dest="robot_command", required=True)
 
     def common(p, setting=True):
         p.add_argument("--task", required=True, help="pour, open or insert")
@@ -144,11 +142,8 @@ def _train(args) -> int:
                           config=config, progress=not args.json,
                           model_config={"visual_votes": args.visual_votes, "height_votes": args.height_votes,
                                         "robot_votes": not args.no_robot_votes})
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"{args.task}-{args.obs}: {result['step']} steps on {result['samples']} keyframes of "
-              f"{result['episodes']} demos in {result['train_wall_s']:.0f} s; checkpoint {result['checkpoint']}")
+    print_result(args.json, result, f"{args.task}-{args.obs}: {result['step']} steps on {result['samples']} keyframes "
+                 f"of {result['episodes']} demos in {result['train_wall_s']:.0f} s; checkpoint {result['checkpoint']}")
     return 0
 
 
@@ -162,11 +157,8 @@ def _eval(args) -> int:
     result = evaluate_policy(args.task, args.setting, args.obs, trials=args.trials, seed=args.seed,
                              checkpoint=args.checkpoint, bundle=args.bundle, record=args.record,
                              progress=not args.json, sheets=args.sheets, train_seed=args.train_seed)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"{args.task}/{args.setting}/{args.obs}: policy success {result['success_rate']:.0%} over "
-              f"{args.trials} episodes (seeds {args.seed}..{args.seed + args.trials - 1})")
+    print_result(args.json, result, f"{args.task}/{args.setting}/{args.obs}: policy success "
+                 f"{result['success_rate']:.0%} over {_episodes(args)}")
     return 0
 
 
@@ -175,7 +167,7 @@ def _maps(args) -> int:
 
     result = map_quality(args.task, args.setting, scenes=args.scenes, seed=args.seed, bundle=args.bundle,
                          sheet=args.sheet, progress=not args.json)
-    print(json.dumps(result) if args.json else format_table(result), end="\n" if args.json else "")
+    print_result(args.json, result, format_table(result).rstrip("\n"))
     return 0
 
 
@@ -231,12 +223,13 @@ def _expert(args) -> int:
     from .demos import evaluate_expert
 
     result = evaluate_expert(args.task, args.setting, args.trials, seed=args.seed, progress=not args.json)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"{args.task}/{args.setting}: expert success {result['success_rate']:.0%} "
-              f"over {args.trials} episodes (seeds {args.seed}..{args.seed + args.trials - 1})")
+    print_result(args.json, result, f"{args.task}/{args.setting}: expert success {result['success_rate']:.0%} over "
+                 f"{_episodes(args)}")
     return 0
+
+
+def _episodes(args) -> str:
+    return f"{args.trials} episodes (seeds {args.seed}..{args.seed + args.trials - 1})"
 
 
 def _render(args) -> int:

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from .errors import UADError
+from .runtime import PRECISIONS
 
 # Modules that add subcommands; each is imported when the parser is built, so keep them light.
 COMMANDS = (
@@ -26,8 +27,15 @@ COMMANDS = (
 
 
 class _Parser(argparse.ArgumentParser):
+    """Subcommand parsers inherit this class (argparse builds subparsers of a parser's own type)."""
+
     def error(self, message):  # one line, exit code 2, no usage dump
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def print_result(as_json: bool, result, text: str) -> None:
+    """Print what a command found: `result` as one JSON line with ``--json``, else `text` for people."""
+    print(json.dumps(result) if as_json else text)
 
 
 def add_parser(sub) -> None:
@@ -38,13 +46,13 @@ def add_parser(sub) -> None:
     q.add_argument("--npy", type=Path, help="write the H x W float32 map here (.npy)")
     q.add_argument("--bundle", type=Path, help="bundle folder (default: the default bundle)")
     q.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
-    q.add_argument("--precision", choices=("fp32", "int8"), help="backbone precision (default: fp32)")
+    q.add_argument("--precision", choices=PRECISIONS, help="backbone precision (default: fp32)")
     q.add_argument("--max-side", type=int, help="cap on the longest side in pixels (default: the bundle's)")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
     q.set_defaults(func=_query)
 
     b = sub.add_parser("bundle", help="build, inspect or verify model bundles")
-    bsub = b.add_subparsers(dest="bundle_command", required=True, parser_class=_Parser)
+    bsub = b.add_subparsers(dest="bundle_command", required=True)
     build = bsub.add_parser("build", help="export a checkpoint to a bundle (needs the export extra)")
     build.add_argument("--checkpoint", type=Path, help="training checkpoint or head folder (default: the shipped head)")
     build.add_argument("--out", type=Path, help="bundle folder (default: the default bundle location)")
@@ -80,11 +88,8 @@ def _query(args) -> int:
                "peak": [x, y], "max": round(float(result.array.max()), 4),
                "mean": round(float(result.array.mean()), 4),
                "out": str(args.out) if args.out else None, "npy": str(args.npy) if args.npy else None}
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"peak at (x={x}, y={y}), max {summary['max']}, mean {summary['mean']}"
-              + (f"; overlay written to {args.out}" if args.out else ""))
+    print_result(args.json, summary, f"peak at (x={x}, y={y}), max {summary['max']}, mean {summary['mean']}"
+                 + (f"; overlay written to {args.out}" if args.out else ""))
     return 0
 
 
@@ -149,7 +154,7 @@ def _bundle_verify(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="uad-lite", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(name).add_parser(sub)
     return parser

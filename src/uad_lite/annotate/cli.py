@@ -16,8 +16,6 @@ DEFAULT_SOURCES = ("metaworld", "kitchen", "adroit", "robosuite", "pybullet", "l
 
 
 def add_parser(sub) -> None:
-    from ..cli import _Parser
-
     p = sub.add_parser("annotate", help="annotate 3D objects into <image, instruction, affordance map> triples",
                        description="Render objects, cluster fused DINOv2 features into regions, ask a VLM (or the "
                                    "offline `parts` provider) for instructions, and write the maps.")
@@ -55,8 +53,7 @@ def add_parser(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_annotate)
-    asub = p.add_subparsers(dest="annotate_command", parser_class=_Parser,
-                            metavar="{show,list,assets,parts,remap,stats}")
+    asub = p.add_subparsers(dest="annotate_command", metavar="{show,list,assets,parts,remap,stats}")
 
     show = asub.add_parser("show", help="contact sheet PNG of one object: views, regions, each instruction's map")
     show.add_argument("dir", type=Path, help="dataset folder")
@@ -202,13 +199,12 @@ def _annotate(args) -> int:
     Bundle.open(config.bundle)
     summary = run(assets, config, args.out, executor=args.executor, jobs=args.jobs, ray_address=args.ray_address,
                   retry_failed=args.retry_failed, progress=not args.no_progress)
-    if args.json:
-        from dataclasses import asdict
+    from dataclasses import asdict
 
-        print(json.dumps({**asdict(summary), "objects_per_hour": summary.objects_per_hour}))
-    else:
-        print(summary.text())
-        print(f"dataset: {args.out} (manifest {args.out / 'manifest.jsonl'})")
+    from ..cli import print_result
+
+    print_result(args.json, {**asdict(summary), "objects_per_hour": summary.objects_per_hour},
+                 f"{summary.text()}\ndataset: {args.out} (manifest {args.out / 'manifest.jsonl'})")
     return 0
 
 

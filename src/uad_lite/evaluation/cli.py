@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError, UADError
+from ..runtime import PRECISIONS
 from .baselines import BASELINES
 
 
@@ -37,7 +38,7 @@ def add_parser(sub) -> None:
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the figure sample (default 0)")
     p.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
-    p.add_argument("--precision", choices=("fp32", "int8"), help="the model's backbone precision (default: fp32)")
+    p.add_argument("--precision", choices=PRECISIONS, help="the model's backbone precision (default: fp32)")
     p.add_argument("--max-side", type=int, metavar="PX", help="the model's cap on the longest side (default: the bundle's)")
     p.set_defaults(func=_eval)
 
