@@ -70,6 +70,29 @@ def test_duplicate_names_are_refused():
         build_registry(plugin_manager(extra=(Plugin(),), entry_points=False))
 
 
+def test_a_plugin_that_breaks_its_contract_is_refused_by_name():
+    class Rule:  # a part labeller without `label`
+        name = "half-rule"
+
+        def applies_to(self, category):
+            return True
+
+        def parts_for(self, category):
+            return ["body"]
+
+        def fit(self, surface, category):
+            return {}
+
+    class Plugin:
+        @hookimpl
+        def uad_lite_part_labellers(self):
+            return [Rule]
+
+    reg = build_registry(plugin_manager(extra=(Plugin(),), entry_points=False))
+    with pytest.raises(ConfigError, match="part-labeller plugin 'half-rule' .* lacks label .*PartLabeller"):
+        reg.create("part-labeller", "half-rule")
+
+
 def test_coverage_selector_prefers_the_view_showing_most_regions():
     labels = [np.full((8, 8), -1), np.zeros((8, 8), int), np.arange(64).reshape(8, 8) % 3]
     assert registry().create("view-selector", "coverage").rank(None, labels, "mug")[0] == 2

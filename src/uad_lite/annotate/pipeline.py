@@ -22,6 +22,7 @@ from ..errors import ConfigError, ProviderError, UADError
 from ..headless import use_headless_gl
 from . import dataset as ds
 from .assets import Asset
+from .hookspecs import PartLabeller
 from .similarity import DEFAULT_SIMILARITY, affordance_scores, check_similarity
 
 SECRET_WORDS = ("key", "token", "secret", "password")
@@ -98,7 +99,7 @@ def _plugin(kind: str, name: str, options: dict):
     return _PLUGINS[key]
 
 
-def part_labeller_for(category: str, config: AnnotateConfig):
+def part_labeller_for(category: str, config: AnnotateConfig) -> PartLabeller | None:
     """The part labeller for an unsplit asset of `category` under `config` (None: no rule applies)."""
     from .registry import registry
 

@@ -10,7 +10,8 @@ from functools import lru_cache
 import pluggy
 
 from ..errors import ConfigError
-from .hookspecs import ENTRY_POINT_GROUP, PROJECT, AnnotateSpec
+from .hookspecs import (ENTRY_POINT_GROUP, PROJECT, AnnotateSpec, AssetSource, Clusterer, PartLabeller, ViewSelector,
+                        VLMProvider)
 
 BUILTIN_PLUGINS = (
     "uad_lite.plugins.sources",
@@ -22,12 +23,12 @@ BUILTIN_PLUGINS = (
     "uad_lite.plugins.views",
     "uad_lite.plugins.part_labellers",
 )
-KINDS = {
-    "source": "uad_lite_asset_sources",
-    "vlm": "uad_lite_vlm_providers",
-    "clusterer": "uad_lite_clusterers",
-    "view-selector": "uad_lite_view_selectors",
-    "part-labeller": "uad_lite_part_labellers",
+KINDS = {  # kind -> (hook, the protocol its instances follow)
+    "source": ("uad_lite_asset_sources", AssetSource),
+    "vlm": ("uad_lite_vlm_providers", VLMProvider),
+    "clusterer": ("uad_lite_clusterers", Clusterer),
+    "view-selector": ("uad_lite_view_selectors", ViewSelector),
+    "part-labeller": ("uad_lite_part_labellers", PartLabeller),
 }
 
 
@@ -49,12 +50,25 @@ class Registry:
             raise ConfigError(f"no {kind} plugin named {name!r} (known: {known})") from None
 
     def create(self, kind: str, name: str, options: dict | None = None):
-        """An instance of plugin `name` of `kind`; unknown or bad options raise ConfigError."""
+        """An instance of plugin `name` of `kind`; unknown or bad options, or an instance that does not follow
+        its kind's protocol, raise ConfigError."""
         cls = self.get(kind, name)
         try:
-            return cls(**(options or {}))
+            plugin = cls(**(options or {}))
         except TypeError as e:
             raise ConfigError(f"bad options for {kind} {name!r}: {e}") from None
+        protocol = KINDS[kind][1]
+        if not isinstance(plugin, protocol):
+            missing = [m for m in _members(protocol) if not hasattr(plugin, m)]
+            raise ConfigError(f"{kind} plugin {name!r} from {self.origins[(kind, name)]} lacks "
+                              f"{', '.join(missing)} (see uad_lite.annotate.hookspecs.{protocol.__name__})")
+        return plugin
+
+
+def _members(protocol: type) -> list[str]:
+    """The names a protocol asks for (its annotated attributes and its methods)."""
+    methods = [k for k, v in vars(protocol).items() if callable(v) and not k.startswith("_")]
+    return [*protocol.__annotations__, *methods]
 
 
 def plugin_manager(extra: tuple = (), entry_points: bool = True) -> pluggy.PluginManager:
@@ -72,7 +86,7 @@ def plugin_manager(extra: tuple = (), entry_points: bool = True) -> pluggy.Plugi
 def build_registry(pm: pluggy.PluginManager) -> Registry:
     classes: dict[str, dict[str, type]] = {kind: {} for kind in KINDS}
     origins: dict[tuple[str, str], str] = {}
-    for kind, hook in KINDS.items():
+    for kind, (hook, _) in KINDS.items():
         caller = getattr(pm.hook, hook)
         for impl in caller.get_hookimpls():
             origin = pm.get_name(impl.plugin) or repr(impl.plugin)
