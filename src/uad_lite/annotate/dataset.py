@@ -26,13 +26,17 @@ import random
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 from PIL import Image
 
 from ..atomic import atomic_path, write_json
 from ..errors import ConfigError
+
+if TYPE_CHECKING:
+    from .assets import Asset
+    from .render import Views
 
 FORMAT = "uad-lite-annotations"
 FORMAT_VERSION = 2          # 2: fused features stored, the maps' similarity recorded
@@ -85,6 +89,74 @@ class ObjectWriter:
 
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+@dataclass
+class ObjectRecord:
+    """One annotated object as the pipeline hands it to `write_object`: the asset, the arrays that go to files,
+    and `meta`, what meta.json says about the object beyond them (the asset record, parts, regions, vlm,
+    instructions without their maps, settings, backbone, timings, created)."""
+
+    asset: Asset
+    views: Views                     # the rendered views
+    regions: list[np.ndarray]        # per view, each pixel's region (-1: background)
+    overlay: np.ndarray              # the view the VLM saw, coloured by region
+    maps: list[list[np.ndarray]]     # per instruction, per view: the affordance map in [0, 1]
+    points: dict[str, np.ndarray]    # per point: xyz, part, link, region, pca, views_seen
+    features: np.ndarray             # per point: the fused backbone features (float16)
+    nearest: list[np.ndarray]        # per view: the nearest point of each foreground pixel (row-major order)
+    similarity: str                  # how the maps were made
+    meta: dict
+
+
+def write_object(root: Path, record: ObjectRecord) -> tuple[ObjectWriter, dict]:
+    """Write an object's files into a private folder (see the layout above); returns the writer, to
+    :meth:`~ObjectWriter.commit` with the returned meta.json content (or to abort)."""
+    asset, views = record.asset, record.views
+    writer = ObjectWriter(root, asset.slug)
+    try:
+        depth_scale = max(1e-4, float(views.depth.max()) / 65000)
+        depth = np.round(views.depth / depth_scale).astype(np.uint16)
+        view_meta = []
+        for i in range(len(views)):
+            files = {
+                "rgb": writer.png(f"views/{i:02d}_rgb.png", views.rgb[i]),
+                "depth": writer.png(f"views/{i:02d}_depth.png", depth[i]),
+                "mask": writer.png(f"views/{i:02d}_mask.png", (views.mask[i] * 255).astype(np.uint8)),
+                "parts": writer.png(f"views/{i:02d}_parts.png", (views.part[i] + 1).astype(np.uint8)),
+                "regions": writer.png(f"views/{i:02d}_regions.png", (record.regions[i] + 1).astype(np.uint8)),
+            }
+            view_meta.append({"index": i, "azimuth": float(views.azimuth[i]), "elevation": float(views.elevation[i]),
+                              "cam_to_world": views.cam_to_world[i].round(9).tolist(), **files})
+        instructions = [{**ins, "maps": [writer.png(f"maps/i{j:02d}_v{i:02d}.png", encode_map(m))
+                                         for i, m in enumerate(per_view)]}
+                        for j, (ins, per_view) in enumerate(zip(record.meta["instructions"], record.maps))]
+        writer.png("overlay.png", record.overlay)
+        writer.npz("points.npz", **record.points)
+        writer.npz("features.npz", features=record.features)
+        count = len(record.features)
+        index_type = np.uint16 if count <= np.iinfo(np.uint16).max else np.uint32
+        writer.npz("pixels.npz", **{f"v{i:02d}": n.astype(index_type) for i, n in enumerate(record.nearest)})
+    except BaseException:
+        writer.abort()
+        raise
+    h, w = views.size
+    meta = {
+        "format": FORMAT, "format_version": FORMAT_VERSION,
+        "id": asset.id, "slug": asset.slug, "category": asset.category, "source": asset.source,
+        "licence": asset.licence, "origin": asset.origin, **record.meta,
+        "camera": {"intrinsics": views.intrinsics.tolist(), "width": w, "height": h, "depth_scale": depth_scale,
+                   "convention": "OpenCV camera axes; cam_to_world maps camera to world coordinates"},
+        "views": view_meta,
+        "instructions": instructions,
+        "points": {"count": count, "file": "points.npz"},
+        "features": {"file": "features.npz", "dtype": str(record.features.dtype),
+                     "dims": int(record.features.shape[1])},
+        "pixels": {"file": "pixels.npz",
+                   "content": "per view vNN: the nearest point of each foreground pixel, in row-major order"},
+        "maps": {"similarity": record.similarity, "folder": "maps"},
+    }
+    return writer, meta
 
 
 def manifest_rows(meta: dict) -> list[dict]:

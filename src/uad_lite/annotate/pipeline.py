@@ -222,56 +222,28 @@ def _annotate(asset: Asset, config: AnnotateConfig, out: Path, timings: dict, st
             instructions.append({"index": j, "text": text, "colour": colour, "region": int(region),
                                  "part": part, "region_parts": shares})
     with stage("write"):
-        writer = state["writer"] = ds.ObjectWriter(out, asset.slug)
-        depth_scale = max(1e-4, float(views.depth.max()) / 65000)
-        view_meta = []
-        for i in range(len(views)):
-            files = {
-                "rgb": writer.png(f"views/{i:02d}_rgb.png", views.rgb[i]),
-                "depth": writer.png(f"views/{i:02d}_depth.png", np.round(views.depth[i] / depth_scale).astype(np.uint16)),
-                "mask": writer.png(f"views/{i:02d}_mask.png", (views.mask[i] * 255).astype(np.uint8)),
-                "parts": writer.png(f"views/{i:02d}_parts.png", (views.part[i] + 1).astype(np.uint8)),
-                "regions": writer.png(f"views/{i:02d}_regions.png", (region_images[i] + 1).astype(np.uint8)),
-            }
-            view_meta.append({"index": i, "azimuth": float(views.azimuth[i]), "elevation": float(views.elevation[i]),
-                              "cam_to_world": views.cam_to_world[i].round(9).tolist(), **files})
-        for j, per_view in enumerate(maps):
-            instructions[j]["maps"] = [writer.png(f"maps/i{j:02d}_v{i:02d}.png", ds.encode_map(m))
-                                       for i, m in enumerate(per_view)]
-        writer.png("overlay.png", shown)
-        writer.npz("points.npz", xyz=xyz.astype(np.float32), part=point_part, link=point_link,
-                   region=regions.astype(np.int16), pca=reduced, views_seen=seen.astype(np.int16))
-        writer.npz("features.npz", features=fused)
-        index_type = np.uint16 if len(xyz) <= np.iinfo(np.uint16).max else np.uint32
-        writer.npz("pixels.npz", **{f"v{i:02d}": n.astype(index_type) for i, n in enumerate(pixels.nearest)})
-        h, w = views.size
-        meta = {
-            "format": ds.FORMAT, "format_version": ds.FORMAT_VERSION,
-            "id": asset.id, "slug": asset.slug, "category": asset.category, "source": asset.source,
-            "licence": asset.licence, "origin": asset.origin,
-            "asset": {**asset.to_dict(), "mesh_files": scene.mesh_files, "link_meshes": scene.link_meshes},
-            "parts": part_names, "named_parts": named_parts, "links": scene.links,
-            "part_source": "asset" if scene.named_parts else (f"geometry:{labeller.name}" if labeller else None),
-            "part_labeller": part_labels,
-            "camera": {"intrinsics": views.intrinsics.tolist(), "width": w, "height": h, "depth_scale": depth_scale,
-                       "convention": "OpenCV camera axes; cam_to_world maps camera to world coordinates"},
-            "views": view_meta,
-            "regions": {"count": len(colours), "colours": colours,
-                        "link": [int(np.bincount(point_link[regions == r]).argmax()) for r in range(len(colours))],
-                        "points": np.bincount(regions, minlength=len(colours)).tolist()},
-            "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer, "usage": usage},
-            "instructions": instructions,
-            "points": {"count": int(len(xyz)), "file": "points.npz"},
-            "features": {"file": "features.npz", "dtype": "float16", "dims": int(fused.shape[1])},
-            "pixels": {"file": "pixels.npz",
-                       "content": "per view vNN: the nearest point of each foreground pixel, in row-major order"},
-            "maps": {"similarity": config.similarity, "folder": "maps"},
-            "settings": config.public(),
-            "backbone": {"bundle": str(model.bundle.path), "name": model.bundle.manifest["backbone"]["name"],
-                         "grid": list(grids[0].shape[1:])},
-            "timings": {k: round(v, 3) for k, v in timings.items()},
-            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        }
+        record = ds.ObjectRecord(
+            asset, views, region_images, shown, maps, nearest=pixels.nearest, similarity=config.similarity,
+            points={"xyz": xyz.astype(np.float32), "part": point_part, "link": point_link,
+                    "region": regions.astype(np.int16), "pca": reduced, "views_seen": seen.astype(np.int16)},
+            features=fused,
+            meta={"asset": {**asset.to_dict(), "mesh_files": scene.mesh_files, "link_meshes": scene.link_meshes},
+                  "parts": part_names, "named_parts": named_parts, "links": scene.links,
+                  "part_source": "asset" if scene.named_parts else (f"geometry:{labeller.name}" if labeller else None),
+                  "part_labeller": part_labels,
+                  "regions": {"count": len(colours), "colours": colours,
+                              "link": [int(np.bincount(point_link[regions == r]).argmax())
+                                       for r in range(len(colours))],
+                              "points": np.bincount(regions, minlength=len(colours)).tolist()},
+                  "vlm": {"provider": config.vlm, "view": best, "overlay": "overlay.png", "answer": answer,
+                          "usage": usage},
+                  "instructions": instructions,
+                  "settings": config.public(),
+                  "backbone": {"bundle": str(model.bundle.path), "name": model.bundle.manifest["backbone"]["name"],
+                               "grid": list(grids[0].shape[1:])},
+                  "timings": {k: round(v, 3) for k, v in timings.items()},
+                  "created": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+        state["writer"], meta = ds.write_object(out, record)
     return meta
 
 
