@@ -16,8 +16,6 @@ import platform
 import sys
 import time
 
-import numpy as np
-
 
 def timed(fn, repeats: int) -> float:
     fn()  # warm up
@@ -38,9 +36,9 @@ def main(argv=None) -> int:
 
     import uad_lite
     from uad_lite.robot import make
-    from uad_lite.robot.policy import OBSERVATIONS, default_checkpoint
+    from uad_lite.robot.policy import default_checkpoint
     from uad_lite.robot.policy.model import KeyframePolicy, PolicyConfig, policy_loss
-    from uad_lite.robot.policy.observations import CAMERA_SIZE, ObservationEncoder
+    from uad_lite.robot.policy.observations import CAMERA_SIZE, OBSERVATION_KINDS, ObservationEncoder
     from uad_lite.robot.policy.train import load_checkpoint, summary
     from uad_lite.robot.tasks import TASKS
 
@@ -53,11 +51,11 @@ def main(argv=None) -> int:
           f"{args.threads} thread(s); bundle {model.bundle.name}; command: python bench/policy.py "
           f"{' '.join(argv or sys.argv[1:])}")
     rows = {}
-    for name in OBSERVATIONS:
+    for name in OBSERVATION_KINDS:
         encoder = ObservationEncoder(name, env.camera_names, ws.low, ws.high, model)
         x = {k: torch.from_numpy(v) for k, v in encoder(obs).items()}
         torch.manual_seed(0)
-        policy = KeyframePolicy(PolicyConfig(obs=name, views=len(env.camera_names), low=ws.low, high=ws.high,
+        policy = KeyframePolicy(PolicyConfig(kind=name, views=len(env.camera_names), low=ws.low, high=ws.high,
                                              max_steps=env.task.max_keyframes + 1, image_size=CAMERA_SIZE,
                                              feature_dim=model.features(obs["cameras"]["front"]["rgb"]).features.shape[1]))
         policy.eval()
@@ -91,7 +89,7 @@ def main(argv=None) -> int:
               f"{r['infer_ms']:.0f} | {r['train_step_ms']:.0f} ({r['train_step_ms'] / base['train_step_ms']:.2f}x) |")
     trained = []
     for task in TASKS:
-        for name in OBSERVATIONS:
+        for name in OBSERVATION_KINDS:
             path = default_checkpoint(task, name)
             if path.is_file():
                 trained.append(summary(load_checkpoint(path), path))

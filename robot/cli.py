@@ -49,26 +49,17 @@ def add_parser(sub) -> None:
 
 def _add_policy_parsers(rsub, common) -> None:
     """``robot train``, ``robot eval`` and ``robot study``: the keyframe policies of `uad_lite.robot.policy`."""
-    obs_help = "observation: affordance, rgb, dinov2, oracle or geometry"
+    obs_help = "observation kind: affordance, rgb, dinov2, oracle or geometry"
     t = rsub.add_parser("train", help="train a keyframe policy on 10 demonstrations (resumable)")
     t.add_argument("--task", required=True, help="pour, open or insert")
     t.add_argument("--obs", required=True, help=obs_help)
-    t.add_argument("--steps", type=int, default=None, help="optimiser steps (default 1500)")
+    t.add_argument("--recipe", default="study",
+                   help="training settings: study (default; the published study's), mirror (open's other cabinet: "
+                        "mirrored samples, visual vote prior, only the scene votes, 4000 steps) or height-votes "
+                        "(insert: heights voted as multiples of each pixel's own, only the scene votes)")
+    t.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the recipe's, 1500 for study)")
     t.add_argument("--seed", type=int, default=0, help="training seed (default 0; N > 0 adds -seed<N> to the "
                                                        "default checkpoint name)")
-    t.add_argument("--shift", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
-                   help="augment with a random 3-D shift of each sample's scene up to these metres (default off)")
-    t.add_argument("--scale", type=float, default=None, metavar="SHARE",
-                   help="augment by scaling each sample's scene about the table by up to this share (default off)")
-    t.add_argument("--mirror", type=float, default=None, metavar="SHARE",
-                   help="augment by mirroring this share of the samples in the plane y = 0 (default off)")
-    t.add_argument("--visual-votes", action="store_true",
-                   help="add a learned 1x1 projection of the visual channels to every pixel's vote logit (default off)")
-    t.add_argument("--height-votes", action="store_true",
-                   help="each pixel votes for a multiple of its own height above the table, not its height plus an "
-                        "offset (default off)")
-    t.add_argument("--no-robot-votes", action="store_true",
-                   help="only the scene's pixels vote for the keyframe, not the robot's own (default: both)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
                                               "10 are recorded there, --balanced, if it is empty)")
     t.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>[-seed<N>].pt")
@@ -111,10 +102,10 @@ def _add_policy_parsers(rsub, common) -> None:
 
 
 def _check_obs(names) -> None:
-    from .policy import check_observation
+    from .policy.observations import observation_kind
 
     for name in names:
-        check_observation(name)
+        observation_kind(name)
 
 
 def _train(args) -> int:
@@ -124,24 +115,13 @@ def _train(args) -> int:
     _check_obs([args.obs])
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
-    from .policy.train import TrainConfig, train_policy
-
     if args.seed < 0:
         raise ConfigError(f"--seed must be at least 0, got {args.seed}")
-    if args.shift is not None and not all(0.0 <= v <= 0.2 for v in args.shift):
-        raise ConfigError(f"--shift must be 3 distances in [0, 0.2] m, got {args.shift}")
-    if args.scale is not None and not 0.0 <= args.scale <= 0.5:
-        raise ConfigError(f"--scale must be a share in [0, 0.5], got {args.scale}")
-    if args.visual_votes and args.obs == "geometry":
-        raise ConfigError("--visual-votes needs a visual channel; the geometry observation has none")
-    config = TrainConfig(seed=args.seed, **({"steps": args.steps} if args.steps else {}),
-                         **({"shift_m": tuple(args.shift)} if args.shift is not None else {}),
-                         **({"scale": args.scale} if args.scale is not None else {}),
-                         **({"mirror": args.mirror} if args.mirror is not None else {}))
+    from .policy.train import recipe, train_policy
+
+    config, model_config = recipe(args.recipe, seed=args.seed, **({"steps": args.steps} if args.steps else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
-                          config=config, progress=not args.json,
-                          model_config={"visual_votes": args.visual_votes, "height_votes": args.height_votes,
-                                        "robot_votes": not args.no_robot_votes})
+                          config=config, model_config=model_config, progress=not args.json)
     print_result(args.json, result, f"{args.task}-{args.obs}: {result['step']} steps on {result['samples']} keyframes "
                  f"of {result['episodes']} demos in {result['train_wall_s']:.0f} s; checkpoint {result['checkpoint']}")
     return 0
@@ -185,14 +165,14 @@ def _study(args) -> int:
         raise ConfigError(f"--train-seeds must be distinct seeds >= 0, got {args.train_seeds}")
     if args.chart is not None and args.chart.suffix.lower() != ".png":
         raise ConfigError(f"the chart is written as a PNG: give a .png path, got {args.chart}")
-    from .policy import OBSERVATIONS
+    from .policy.observations import OBSERVATION_KINDS
     from .policy.study import default_study_dir, run_study, write_report
 
     out = args.out or default_study_dir()
     if args.report_only:
         report = write_report(out, args.trials, chart=args.chart, table=args.table, tasks=tasks)
     else:
-        report = run_study(tasks, args.obs or list(OBSERVATIONS), trials=args.trials, out_dir=out,
+        report = run_study(tasks, args.obs or list(OBSERVATION_KINDS), trials=args.trials, out_dir=out,
                            bundle=args.bundle, chart=args.chart, table=args.table, train_seeds=args.train_seeds)
     print(report["table"], end="")
     print(f"results in {report['out']}")

@@ -1,10 +1,11 @@
 """Keyframe policies that see the scene through task-conditioned affordance maps, and the paper's baselines.
 
-A multi-view transformer in the spirit of RVT maps, per camera, a visual representation (the affordance map of the
-current step's instruction, RGB, DINOv2 features reduced to 3 channels by a learned 1x1 convolution, the
-ground-truth mask of the step's part, or nothing: the geometry-only control) plus depth, world xyz and pixel
-coordinates, and the proprioception, to the next keyframe: TCP pose and gripper command. It is trained by
-imitation on 10 expert demonstrations per task and evaluated in the paper's generalisation settings.
+A multi-view transformer in the spirit of RVT maps, per camera, a visual representation (the policy's observation
+kind: the affordance map of the current step's instruction, RGB, DINOv2 features reduced to 3 channels by a
+learned 1x1 convolution, the ground-truth mask of the step's part, or nothing: the geometry-only control; see
+`observations.OBSERVATION_KINDS`) plus depth, world xyz and pixel coordinates, and the proprioception, to the
+next keyframe: TCP pose and gripper command. It is trained by imitation on 10 expert demonstrations per task and
+evaluated in the paper's generalisation settings.
 
 >>> from uad_lite.robot.policy import train_policy, evaluate_policy
 >>> train_policy("pour", "affordance")                              # writes policies/pour-affordance.pt
@@ -18,9 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...bundle import home
-from ...errors import ConfigError
 
-OBSERVATIONS = ("affordance", "rgb", "dinov2", "oracle", "geometry")
 # The paper's generalisation settings (the training distribution itself is not part of the study).
 STUDY_SETTINGS = ("pose", "instance", "category", "instruction")
 
@@ -39,14 +38,9 @@ def seed_suffix(train_seed: int) -> str:
     return f"-seed{train_seed}" if train_seed else ""
 
 
-def default_checkpoint(task: str, obs: str, train_seed: int = 0) -> Path:
-    return robot_home() / "policies" / f"{task}-{obs}{seed_suffix(train_seed)}.pt"
-
-
-def check_observation(obs: str) -> str:
-    if obs not in OBSERVATIONS:
-        raise ConfigError(f"unknown observation {obs!r}; choose from {', '.join(OBSERVATIONS)}")
-    return obs
+def default_checkpoint(task: str, kind: str, train_seed: int = 0) -> Path:
+    """Where `train_policy` writes the policy of observation kind `kind` (a name) for `task`."""
+    return robot_home() / "policies" / f"{task}-{kind}{seed_suffix(train_seed)}.pt"
 
 
 def train_policy(*args, **kwargs):
@@ -63,5 +57,5 @@ def evaluate_policy(*args, **kwargs):
     return run(*args, **kwargs)
 
 
-__all__ = ["OBSERVATIONS", "STUDY_SETTINGS", "check_observation", "default_checkpoint", "default_demos_dir",
-           "evaluate_policy", "robot_home", "train_policy"]
+__all__ = ["STUDY_SETTINGS", "default_checkpoint", "default_demos_dir", "evaluate_policy", "robot_home",
+           "train_policy"]

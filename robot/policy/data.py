@@ -21,8 +21,9 @@ from ...atomic import atomic_path
 from ..cameras import depth_to_world
 from ..demos import episode_arrangement
 from . import robot_home
-from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_VERSIONS, BackboneViews, bundle_fingerprint, \
-    geometry_channels, needs_robot_mask, object_mask, proprio_features, rotation_matrix, visual_input
+from .observations import CROP_FILL, CROP_SIZE, OBSERVATION_KINDS, BackboneViews, Frame, ObservationKind, \
+    bundle_fingerprint, geometry_channels, needs_robot_mask, object_mask, observation_kind, proprio_features, \
+    rotation_matrix
 
 EULER = "yxz"  # for the demos' rotation changes the middle angle stays within 14 degrees: far from gimbal lock
 
@@ -69,7 +70,7 @@ def demos_digest(demos_dir: Path) -> str:
 def _episode_digest(rgb: np.ndarray, instructions: list[str], low, high) -> str:
     h = hashlib.sha256(np.ascontiguousarray(rgb).tobytes())
     h.update("\n".join(instructions).encode())
-    h.update(repr((tuple(low), tuple(high), OBSERVATION_VERSIONS["affordance"], CROP_FILL, CROP_SIZE)).encode())
+    h.update(repr((tuple(low), tuple(high), OBSERVATION_KINDS["affordance"].version, CROP_FILL, CROP_SIZE)).encode())
     return h.hexdigest()[:16]
 
 
@@ -99,9 +100,25 @@ def _robot_mask(d, path: Path) -> np.ndarray:
     return d["robot_mask"]
 
 
+def episode_frames(d, path: Path, low, high, robot_mask: bool = True) -> tuple[list[Frame], np.ndarray]:
+    """Every keyframe of a demo file `d` as a `Frame` (the robot's pixels only if `robot_mask`), and the geometry
+    channels (K, V, 4, H, W)."""
+    geoms, valids, points = episode_geometry(d, low, high)
+    robot = _robot_mask(d, path) if robot_mask else [None] * len(geoms)
+    frames = [Frame(rgb, valid, pts, str(text), robot_mask=r, part_mask=part)
+              for rgb, valid, pts, text, r, part in zip(d["rgb"], valids, points, d["instruction"], robot,
+                                                         d["part_mask"])]
+    return frames, geoms
+
+
+def model_kinds() -> list[ObservationKind]:
+    """The observation kinds computed with a uad-lite model: what the feature cache holds."""
+    return [kind for kind in OBSERVATION_KINDS.values() if kind.needs_model]
+
+
 def cached_backbone_views(files: list[Path], model, cache_dir: Path, low, high, progress: bool = True) -> list[dict]:
-    """Per episode: ``affordance`` (K, V, H, W) per-object maps and ``dinov2`` (K, V, C, r, c), computed once
-    and cached.
+    """Per episode, what each kind that needs the model computes for every keyframe (``affordance``: (K, V, H, W)
+    per-object maps, ``dinov2``: (K, V, C, r, c) features; float16), computed once and cached.
 
     A cache file holds a digest of its episode's images and instructions, the workspace box and the map
     method, so re-recorded demonstrations or a new map method are recomputed.
@@ -115,23 +132,19 @@ def cached_backbone_views(files: list[Path], model, cache_dir: Path, low, high, 
         it = tqdm(files, desc="affordance maps and features of the demos", unit="episode")
     for f in it:
         with np.load(f) as d:
-            rgb, instructions = d["rgb"], [str(s) for s in d["instruction"]]
-            digest = _episode_digest(rgb, instructions, low, high)
+            digest = _episode_digest(d["rgb"], [str(s) for s in d["instruction"]], low, high)
             path = Path(cache_dir) / f.name
             if path.exists():
                 with np.load(path) as c:
                     if str(c["digest"]) == digest:
-                        out.append({"affordance": c["affordance"].astype(np.float32), "dinov2": c["dinov2"]})
+                        out.append({kind.name: c[kind.name] for kind in model_kinds()})
                         continue
-            _, valid, points = episode_geometry(d, low, high)
-            objects = object_mask(valid, _robot_mask(d, f))
-        aff = [views.affordance(image, obj, pts, text)
-               for image, obj, pts, text in zip(rgb, objects, points, instructions)]
-        entry = {"affordance": np.stack(aff).astype(np.float16),
-                 "dinov2": np.stack([views.dinov2(frame) for frame in rgb]).astype(np.float16)}
-        with atomic_path(path) as tmp, open(tmp, "wb") as f:
-            np.savez_compressed(f, **entry, digest=digest)
-        out.append({"affordance": entry["affordance"].astype(np.float32), "dinov2": entry["dinov2"]})
+            frames, _ = episode_frames(d, f, low, high)
+        entry = {kind.name: np.stack([kind.compute(views, frame) for frame in frames]).astype(np.float16)
+                 for kind in model_kinds()}
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **entry, digest=digest)
+        out.append(entry)
     return out
 
 
@@ -141,20 +154,21 @@ def rotation_target(proprio: np.ndarray, action: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(delta).as_euler(EULER).astype(np.float32)
 
 
-def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path | None = None,
+def load_demos(demos_dir: Path, kind: str | ObservationKind, low, high, model=None, cache_dir: Path | None = None,
                progress: bool = True, robot_votes: bool = True) -> DemoSet:
-    """Every keyframe of the episodes in `demos_dir` as samples for observation type `obs`.
+    """Every keyframe of the episodes in `demos_dir` as samples for observation kind `kind`.
 
-    `model` (a uad-lite `Model`) is needed for ``affordance`` and ``dinov2``; `cache_dir` is where their maps
-    and features are cached (default: `feature_cache_dir`). Without `robot_votes`, `valid` (the pixels that
-    vote) leaves out the robot's pixels (`PolicyConfig.robot_votes`).
+    `model` (a uad-lite `Model`) is needed for the kinds that compute with one (``affordance``, ``dinov2``);
+    `cache_dir` is where their maps and features are cached (default: `feature_cache_dir`). Without
+    `robot_votes`, `valid` (the pixels that vote) leaves out the robot's pixels (`PolicyConfig.robot_votes`).
     """
+    kind = observation_kind(kind)
     files = episode_files(demos_dir)
-    backbone = None
-    if obs in ("affordance", "dinov2"):
+    computed = None
+    if kind.needs_model:
         if model is None:
-            raise errors.ConfigError(f"the {obs} observation needs a uad-lite model (bundle)")
-        backbone = cached_backbone_views(files, model, cache_dir or feature_cache_dir(model.bundle, _task_of(files)),
+            raise errors.ConfigError(f"the {kind.name} observation needs a uad-lite model (bundle)")
+        computed = cached_backbone_views(files, model, cache_dir or feature_cache_dir(model.bundle, _task_of(files)),
                                          low, high, progress=progress)
     parts: dict[str, list] = {k: [] for k in ("visual", "geom", "valid", "proprio", "step", "target_pos",
                                               "target_rot", "target_grip", "episode")}
@@ -166,19 +180,13 @@ def load_demos(demos_dir: Path, obs: str, low, high, model=None, cache_dir: Path
                 cameras = names
             elif names != cameras:
                 raise errors.DatasetError(f"{f} has cameras {names}, the other episodes {cameras}")
-            rgb, masks = d["rgb"], d["part_mask"]
-            robot = _robot_mask(d, f) if needs_robot_mask(obs, robot_votes) else None
-            geoms, valids, _ = episode_geometry(d, low, high)
+            frames, geoms = episode_frames(d, f, low, high, robot_mask=needs_robot_mask(kind, robot_votes))
             proprio, action, seed = d["proprio"], d["action"], int(d["seed"])
-        for k in range(len(action)):
-            geom, valid = geoms[k], valids[k]
-            extra = {"dinov2": backbone[i]["dinov2"][k]} if obs == "dinov2" else \
-                {"affordance": backbone[i]["affordance"][k], "robot_mask": robot[k], "valid": valid} \
-                if obs == "affordance" else {}
-            vis = visual_input(obs, rgb=rgb[k], part_mask=masks[k], **extra)
-            parts["visual"].append(vis.astype(np.float16) if obs == "dinov2" else vis)
-            parts["geom"].append(geom)
-            parts["valid"].append(valid if robot_votes else object_mask(valid, robot[k]))
+        for k, frame in enumerate(frames):
+            vis = kind.encode(frame, computed[i][kind.name][k] if computed else None)
+            parts["visual"].append(vis.astype(kind.sample_dtype))
+            parts["geom"].append(geoms[k])
+            parts["valid"].append(frame.valid if robot_votes else object_mask(frame.valid, frame.robot_mask))
             parts["proprio"].append(proprio_features(proprio[k], low, high))
             parts["step"].append(k)
             parts["target_pos"].append(action[k, :3].astype(np.float32))

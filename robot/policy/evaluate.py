@@ -18,8 +18,8 @@ import numpy as np
 
 from ... import errors
 from ...atomic import write_json
-from . import check_observation, default_checkpoint
-from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask
+from . import default_checkpoint
+from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask, observation_kind
 from .train import check_observation_version, load_checkpoint
 
 
@@ -38,7 +38,7 @@ class PolicyAgent:
             raise errors.ConfigError(f"{self.path} is unfinished (step {state['step']} of "
                                      f"{state['train_config']['steps']}); rerun `uad-lite robot train` to finish it")
         check_observation_version(state, self.path)
-        self.task, self.obs, self.cameras = state["task"], state["obs"], list(state["cameras"])
+        self.task, self.kind, self.cameras = state["task"], observation_kind(state["obs"]), list(state["cameras"])
         self.config = PolicyConfig.from_dict(state["model_config"])
         self.policy = KeyframePolicy(self.config)
         self.policy.load_state_dict(state["model"])
@@ -46,17 +46,17 @@ class PolicyAgent:
         self.summary = {"checkpoint": str(self.path), "trained_steps": state["step"],
                         "train_wall_s": round(state["wall_s"], 1)}
         uad_model = None
-        if self.obs in ("affordance", "dinov2"):
+        if self.kind.needs_model:
             import uad_lite
 
             uad_model = uad_lite.load(bundle, num_threads=threads)
-            if bundle_fingerprint(uad_model.bundle, self.obs) != state["bundle"]["fingerprint"]:
+            if bundle_fingerprint(uad_model.bundle, self.kind.backbone_only) != state["bundle"]["fingerprint"]:
                 raise errors.ConfigError(
                     f"{self.path} was trained on the maps of bundle {state['bundle']['name']} at "
                     f"{state['bundle']['path']} (fingerprint {state['bundle']['fingerprint']}), not on "
                     f"{uad_model.bundle.path}: pass that bundle or retrain")
             self.summary["bundle"] = state["bundle"]
-        self.encoder = ObservationEncoder(self.obs, self.cameras, self.config.low, self.config.high, uad_model,
+        self.encoder = ObservationEncoder(self.kind, self.cameras, self.config.low, self.config.high, uad_model,
                                           robot_votes=self.config.robot_votes)
         self._torch = torch
 
@@ -85,8 +85,8 @@ def run_episode(env, agent: PolicyAgent, seed: int, sheet: Path | None = None) -
     seen = []
     while True:
         action = agent.act(obs)
-        if sheet is not None:
-            weight = (agent.last_input["visual"][0, :, 0] + 1) / 2 if agent.obs in ("affordance", "oracle") else None
+        if sheet is not None:  # a one-channel observation (a map, a mask) is shown beside the images
+            weight = (agent.last_input["visual"][0, :, 0] + 1) / 2 if agent.kind.channels == 1 else None
             seen.append((np.stack([obs["cameras"][c]["rgb"] for c in agent.cameras]), weight))
         obs, _, terminated, truncated, info = env.step(action)
         keyframes += 1
@@ -114,14 +114,15 @@ def _save_sheet(seen: list, path: Path) -> None:
     Image.fromarray(contact_sheet(np.stack(rows))).save(path)
 
 
-def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: int = 0,
+def evaluate_policy(task: str, setting: str, kind: str, trials: int = 15, seed: int = 0,
                     checkpoint: Path | None = None, bundle=None, record: Path | None = None,
                     progress: bool = False, threads: int = 2, sheets: Path | None = None,
                     train_seed: int = 0) -> dict:
-    """Success rate of the trained `obs` policy of `task` in `setting` over `trials` seeded episodes.
+    """Success rate of the trained policy of observation kind `kind` for `task` in `setting` over `trials` seeded
+    episodes.
 
     `checkpoint` defaults to the one `train_policy` writes for training seed `train_seed`.
-    `sheets`: a folder for a PNG per trial run (``<task>-<setting>-<obs>-<seed>.png``) of what the policy saw.
+    `sheets`: a folder for a PNG per trial run (``<task>-<setting>-<kind>-<seed>.png``) of what the policy saw.
 
     Returns ``{"task", "setting", "obs", "trials", "success_rate", "outcomes": [...], "checkpoint", ...}``.
     """
@@ -129,32 +130,32 @@ def evaluate_policy(task: str, setting: str, obs: str, trials: int = 15, seed: i
     from ..tasks import get_task
 
     get_task(task).check_setting(setting)
-    check_observation(obs)
+    kind = observation_kind(kind)
     if trials < 1:
         raise errors.ConfigError(f"trials must be at least 1, got {trials}")
-    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, obs, train_seed)
+    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, kind.name, train_seed)
     agent = PolicyAgent(checkpoint, bundle=bundle, threads=threads)
-    if (agent.task, agent.obs) != (task, obs):
-        raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.obs} policy, not {task}-{obs}")
-    key = {"task": task, "setting": setting, "obs": obs, **agent.summary}
+    if (agent.task, agent.kind) != (task, kind):
+        raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.kind.name} policy, not {task}-{kind.name}")
+    key = {"task": task, "setting": setting, "obs": kind.name, **agent.summary}
     done: dict[int, dict] = {}
     if record is not None and Path(record).is_file():
         previous = json.loads(Path(record).read_text())
         if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
             done = {o["seed"]: o for o in previous["outcomes"]}
-    env = make(task, setting, camera_size=agent.camera_size, part_masks=obs == "oracle",
-               robot_masks=needs_robot_mask(obs, agent.config.robot_votes))
+    env = make(task, setting, camera_size=agent.camera_size, part_masks=kind.needs_part_mask,
+               robot_masks=needs_robot_mask(kind, agent.config.robot_votes))
     seeds = range(seed, seed + trials)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=trials, desc=f"eval {task}/{setting}/{obs}", unit="trial")
+        bar = tqdm(total=trials, desc=f"eval {task}/{setting}/{kind.name}", unit="trial")
     outcomes = []
     try:
         for s in seeds:
             if s not in done:
-                sheet = None if sheets is None else Path(sheets) / f"{task}-{setting}-{obs}-{s:05d}.png"
+                sheet = None if sheets is None else Path(sheets) / f"{task}-{setting}-{kind.name}-{s:05d}.png"
                 done[s] = run_episode(env, agent, s, sheet=sheet)
                 if record is not None:
                     write_json(record, {**key, "outcomes": sorted(done.values(), key=lambda o: o["seed"])})

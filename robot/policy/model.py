@@ -33,14 +33,14 @@ from scipy.spatial.transform import Rotation
 from torch import nn
 
 from .data import EULER
-from .observations import PROPRIO_DIM, VISUAL_CHANNELS, rotation_matrix
+from .observations import PROPRIO_DIM, observation_kind, rotation_matrix
 
 
 @dataclass
 class PolicyConfig:
     """Architecture of a `KeyframePolicy` (saved with its checkpoint)."""
 
-    obs: str
+    kind: str  # the observation kind (`observations.OBSERVATION_KINDS`)
     views: int
     low: tuple[float, float, float]
     high: tuple[float, float, float]
@@ -64,6 +64,8 @@ class PolicyConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
+        if "obs" in d:  # checkpoints from before the kind had its name
+            d["kind"] = d.pop("obs")
         for k in ("low", "high", "image_size", "stem"):
             d[k] = tuple(d[k])
         return cls(**d)
@@ -81,11 +83,12 @@ class KeyframePolicy(nn.Module):
         self.config = c = config
         if c.image_size[0] % 16 or c.image_size[1] % 16:
             raise ValueError(f"image size must be a multiple of 16, got {c.image_size}")
-        if c.obs == "dinov2":
-            self.reduce = nn.Conv2d(c.feature_dim, VISUAL_CHANNELS["dinov2"], 1)
+        self.kind = kind = observation_kind(c.kind)
+        if kind.reduced:
+            self.reduce = nn.Conv2d(c.feature_dim, kind.channels, 1)
             self.register_buffer("feature_mean", torch.zeros(c.feature_dim))
             self.register_buffer("feature_std", torch.ones(c.feature_dim))
-        cin = VISUAL_CHANNELS[c.obs] + 4 + 2
+        cin = kind.channels + 4 + 2
         s1, s2 = c.stem
         self.stem1 = _conv(cin, s1, stride=2)
         self.stem2 = _conv(s1, s2, stride=2)
@@ -101,7 +104,7 @@ class KeyframePolicy(nn.Module):
         self.tcp_out = nn.Linear(c.dim, 4)
         self.action_head = nn.Sequential(nn.Linear(3 * c.dim, 2 * c.dim), nn.GELU(),
                                          nn.Linear(2 * c.dim, 3 * c.rot_bins + 1))
-        self.vote_prior = nn.Conv2d(VISUAL_CHANNELS[c.obs], 1, 1) if c.visual_votes and VISUAL_CHANNELS[c.obs] else None
+        self.vote_prior = nn.Conv2d(kind.channels, 1, 1) if c.visual_votes and kind.channels else None
         for m in (self.out, self.tcp_out, self.vote_prior):  # start with uniform weights and zero offsets
             if m is None:
                 continue
@@ -120,8 +123,9 @@ class KeyframePolicy(nn.Module):
         self.feature_std.copy_(std.clamp_min(1e-3))
 
     def visual(self, vis: torch.Tensor) -> torch.Tensor:
-        """(B, V, Cv, h, w) visual input -> (B, V, c, H, W) channels in (-1, 1) (dinov2: reduce, upsample, tanh)."""
-        if self.config.obs != "dinov2":
+        """(B, V, Cv, h, w) visual input -> (B, V, c, H, W) channels in (-1, 1) (raw features: standardise,
+        reduce, upsample, tanh)."""
+        if not self.kind.reduced:
             return vis
         b, v = vis.shape[:2]
         x = (vis.flatten(0, 1).float() - self.feature_mean[:, None, None]) / self.feature_std[:, None, None]

@@ -1,7 +1,8 @@
 """What the policy sees: per camera a visual representation plus depth, world xyz and (in the model) pixel
 coordinates, and a proprioception vector; normalised as the paper's appendix says.
 
-Visual representations (``obs``), each in (-1, 1):
+The visual representation is the policy's *observation kind* (`ObservationKind`, ``--obs``; every kind is in
+`OBSERVATION_KINDS`), each in (-1, 1):
 
 - ``affordance``: the uad-lite affordance map of the current step's instruction, computed per object (below),
   with the robot's own pixels and the points outside the workspace box cleared, scaled so that its maximum over
@@ -25,14 +26,17 @@ robot's, split into objects where their 3-D points jump (`object_boxes`), each c
 object's longest side fills `CROP_FILL`, resized to `CROP_SIZE` pixels, and pasted back (the maximum where crops
 overlap). No object identity is used: the objects come from depth alone.
 
-`OBSERVATION_VERSIONS` numbers what each observation shows the policy; checkpoints record it, so a policy trained
-on an older version is refused rather than fed inputs it never saw.
+Each kind has a version number of what it shows the policy (`ObservationKind.version`; the affordance maps: 1
+raw, 2 robot and out-of-workspace pixels cleared and scaled per step, 3 computed per object crop); checkpoints
+record it, so a policy trained on an older version is refused rather than fed inputs it never saw.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from PIL import Image
@@ -44,9 +48,6 @@ from ... import errors
 CAMERA_SIZE = (128, 128)  # (H, W) of the policy's cameras
 DEPTH_SCALE_M = 2.0
 MIN_MAP_PEAK = 1e-3  # the affordance maps' scale floor: an empty map stays empty
-VISUAL_CHANNELS = {"affordance": 1, "rgb": 3, "dinov2": 3, "oracle": 1, "geometry": 0}
-# 1: raw maps; 2: robot and out-of-workspace pixels cleared, scaled per step; 3: computed per object crop.
-OBSERVATION_VERSIONS = {"affordance": 3, "rgb": 1, "dinov2": 1, "oracle": 1, "geometry": 1}
 CROP_FILL = 0.5  # an object's longest side fills half of its crop
 CROP_SIZE = 112  # pixels a crop is resized to (the model's preprocessing then doubles it: 16 x 16 patches)
 MIN_OBJECT_PIXELS = 6  # smaller blobs (specks of a mostly hidden object) get no crop
@@ -83,19 +84,19 @@ def proprio_features(proprio: np.ndarray, low, high) -> np.ndarray:
     return np.concatenate([pos, rot6, [proprio[7] / FINGER_OPEN_M], [proprio[8]]]).astype(np.float32)
 
 
-def bundle_fingerprint(bundle, obs: str = "affordance") -> str:
-    """Short hash of what `obs` reads from a bundle: for ``dinov2`` the backbone and preprocessing only (a
-    new head leaves those policies valid), otherwise every file (their sha256s in the manifest)."""
+def bundle_fingerprint(bundle, backbone_only: bool = False) -> str:
+    """Short hash of what a policy reads from a bundle: every file (their sha256s in the manifest), or with
+    `backbone_only` the backbone and preprocessing alone (a new head leaves those policies valid)."""
     m = bundle.manifest
     files = m["files"]
-    if obs == "dinov2":
+    if backbone_only:
         files = {k: v for k, v in files.items() if k in (m["backbone"]["file"], m["backbone"]["pos_embed"])}
     return hashlib.sha256(json.dumps([files, m["preprocess"]], sort_keys=True).encode()).hexdigest()[:12]
 
 
-def bundle_summary(bundle, obs: str = "affordance") -> dict:
+def bundle_summary(bundle, backbone_only: bool = False) -> dict:
     """``{"name", "path", "fingerprint"}`` of a bundle, as checkpoints and reports record it."""
-    return {"name": bundle.name, "path": str(bundle.path), "fingerprint": bundle_fingerprint(bundle, obs)}
+    return {"name": bundle.name, "path": str(bundle.path), "fingerprint": bundle_fingerprint(bundle, backbone_only)}
 
 
 def object_boxes(objects: np.ndarray, points: np.ndarray) -> list[tuple[int, int, int]]:
@@ -190,23 +191,6 @@ def affordance_channel(affordance: np.ndarray, robot_mask: np.ndarray, valid: np
     return (2.0 * a - 1.0).astype(np.float32)[:, None]
 
 
-def visual_input(obs: str, rgb=None, part_mask=None, affordance=None, dinov2=None, robot_mask=None,
-                 valid=None) -> np.ndarray:
-    """The per-camera visual array the model takes for observation type `obs` (see the module docstring);
-    ``affordance`` also needs the step's `robot_mask` and workspace mask `valid`."""
-    if obs == "rgb":
-        return np.moveaxis(rgb.astype(np.float32) / 127.5 - 1.0, -1, 1)
-    if obs == "oracle":
-        return (2.0 * np.asarray(part_mask, np.float32) - 1.0)[:, None]
-    if obs == "affordance":
-        return affordance_channel(affordance, robot_mask, valid)
-    if obs == "dinov2":
-        return np.asarray(dinov2, np.float32)
-    if obs == "geometry":
-        return np.zeros((rgb.shape[0], 0, *rgb.shape[1:3]), np.float32)
-    raise errors.ConfigError(f"unknown observation {obs!r}")
-
-
 def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
     """An environment observation's `cameras`, stacked: rgb (V, H, W, 3), xyz (V, H, W, 3), the geometry channels
     and workspace mask of `geometry_channels`, and the robot mask (V, H, W) bool, None unless rendered."""
@@ -217,36 +201,114 @@ def camera_arrays(observation: dict, cameras: list[str], low, high) -> tuple:
     return rgb, xyz, geom, valid, robot
 
 
-def needs_robot_mask(obs: str, robot_votes: bool) -> bool:
+@dataclass(frozen=True)
+class Frame:
+    """One keyframe as the observation kinds read it, every camera stacked (V views of H x W pixels)."""
+
+    rgb: np.ndarray                        # (V, H, W, 3) uint8
+    valid: np.ndarray                      # (V, H, W) bool: the point lies inside the workspace box
+    points: np.ndarray                     # (V, H, W, 3) world metres (0: nothing was hit)
+    instruction: str                       # the current step's
+    robot_mask: np.ndarray | None = None   # (V, H, W) bool, where rendered
+    part_mask: np.ndarray | None = None    # (V, H, W) bool: the current step's part, where rendered
+
+
+@dataclass(frozen=True)
+class ObservationKind:
+    """What a policy sees of the scene besides geometry and proprioception (``--obs``)."""
+
+    name: str
+    channels: int                 # visual channels per pixel that the policy's stem sees
+    version: int                  # of what it shows the policy: a checkpoint from another version is refused
+    encode: Callable              # (Frame, computed) -> (V, C, h, w) visual input: in (-1, 1), or raw features
+    compute: Callable | None = None   # (BackboneViews, Frame) -> what it needs of a uad-lite model; None: nothing
+    backbone_only: bool = False   # reads only the bundle's backbone (its policies survive a new head)
+    reduced: bool = False         # raw backbone features, standardised and reduced to `channels` by the policy
+    needs_robot_mask: bool = False
+    needs_part_mask: bool = False
+    sample_dtype: type = np.float32   # how training keeps its inputs (float16 for the 384 features per patch)
+
+    @property
+    def needs_model(self) -> bool:
+        return self.compute is not None
+
+
+def _encode_affordance(frame: Frame, maps: np.ndarray) -> np.ndarray:
+    return affordance_channel(maps, frame.robot_mask, frame.valid)
+
+
+def _encode_rgb(frame: Frame, _) -> np.ndarray:
+    return np.moveaxis(frame.rgb.astype(np.float32) / 127.5 - 1.0, -1, 1)
+
+
+def _encode_features(frame: Frame, features: np.ndarray) -> np.ndarray:
+    return np.asarray(features, np.float32)
+
+
+def _encode_part(frame: Frame, _) -> np.ndarray:
+    return (2.0 * np.asarray(frame.part_mask, np.float32) - 1.0)[:, None]
+
+
+def _encode_nothing(frame: Frame, _) -> np.ndarray:
+    return np.zeros((frame.valid.shape[0], 0, *frame.valid.shape[1:]), np.float32)
+
+
+def _affordance_maps(views: BackboneViews, frame: Frame) -> np.ndarray:
+    return views.affordance(frame.rgb, object_mask(frame.valid, frame.robot_mask), frame.points, frame.instruction)
+
+
+def _backbone_features(views: BackboneViews, frame: Frame) -> np.ndarray:
+    return views.dinov2(frame.rgb)
+
+
+OBSERVATION_KINDS = {kind.name: kind for kind in (
+    ObservationKind("affordance", 1, 3, _encode_affordance, _affordance_maps, needs_robot_mask=True),
+    ObservationKind("rgb", 3, 1, _encode_rgb),
+    ObservationKind("dinov2", 3, 1, _encode_features, _backbone_features, backbone_only=True, reduced=True,
+                    sample_dtype=np.float16),
+    ObservationKind("oracle", 1, 1, _encode_part, needs_part_mask=True),
+    ObservationKind("geometry", 0, 1, _encode_nothing),
+)}
+
+
+def observation_kind(kind: str | ObservationKind) -> ObservationKind:
+    """The `ObservationKind` of a name (ConfigError for an unknown one)."""
+    if isinstance(kind, ObservationKind):
+        return kind
+    if kind not in OBSERVATION_KINDS:
+        raise errors.ConfigError(f"unknown observation {kind!r}; choose from {', '.join(OBSERVATION_KINDS)}")
+    return OBSERVATION_KINDS[kind]
+
+
+def needs_robot_mask(kind: ObservationKind, robot_votes: bool) -> bool:
     """Whether a policy needs the robot's pixels: the affordance maps clear them, and without robot votes they are
     left out of the vote."""
-    return obs == "affordance" or not robot_votes
+    return kind.needs_robot_mask or not robot_votes
 
 
 class ObservationEncoder:
     """Turns an environment observation into the model's inputs (a batch of one), for rollouts."""
 
-    def __init__(self, obs: str, camera_names: list[str], low, high, model=None, robot_votes: bool = True):
-        if obs in ("affordance", "dinov2") and model is None:
-            raise errors.ConfigError(f"the {obs} observation needs a uad-lite model (bundle)")
-        self.obs, self.cameras, self.low, self.high = obs, list(camera_names), low, high
+    def __init__(self, kind: str | ObservationKind, camera_names: list[str], low, high, model=None,
+                 robot_votes: bool = True):
+        kind = observation_kind(kind)
+        if kind.needs_model and model is None:
+            raise errors.ConfigError(f"the {kind.name} observation needs a uad-lite model (bundle)")
+        self.kind, self.cameras, self.low, self.high = kind, list(camera_names), low, high
         self.robot_votes = robot_votes
         self.backbone = BackboneViews(model) if model is not None else None
 
     def __call__(self, observation: dict) -> dict[str, np.ndarray]:
+        kind = self.kind
         rgb, xyz, geom, valid, robot = camera_arrays(observation, self.cameras, self.low, self.high)
-        if robot is None and needs_robot_mask(self.obs, self.robot_votes):
-            raise errors.ConfigError(f"the {self.obs} policy needs the robot's pixels: make the environment "
+        if robot is None and needs_robot_mask(kind, self.robot_votes):
+            raise errors.ConfigError(f"the {kind.name} policy needs the robot's pixels: make the environment "
                                      "with robot_masks=True")
-        extra = {}
-        if self.obs == "oracle":
-            extra["part_mask"] = np.stack([observation["cameras"][c]["part_mask"] for c in self.cameras]).astype(bool)
-        elif self.obs == "dinov2":
-            extra["dinov2"] = self.backbone.dinov2(rgb)
-        elif self.obs == "affordance":
-            aff = self.backbone.affordance(rgb, object_mask(valid, robot), xyz, observation["instruction"])
-            extra.update(affordance=aff, robot_mask=robot, valid=valid)
+        part = np.stack([observation["cameras"][c]["part_mask"] for c in self.cameras]).astype(bool) \
+            if kind.needs_part_mask else None
+        frame = Frame(rgb, valid, xyz, observation["instruction"], robot_mask=robot, part_mask=part)
+        computed = kind.compute(self.backbone, frame) if kind.needs_model else None
         votes = valid if self.robot_votes else object_mask(valid, robot)
-        return {"visual": visual_input(self.obs, rgb=rgb, **extra)[None], "geom": geom[None], "valid": votes[None],
+        return {"visual": kind.encode(frame, computed)[None], "geom": geom[None], "valid": votes[None],
                 "proprio": proprio_features(observation["proprio"], self.low, self.high)[None],
                 "step": np.array([int(observation["step"])])}

@@ -1,8 +1,8 @@
-"""The generalisation study: every (task, observation) policy trained, then evaluated in every setting.
+"""The generalisation study: every (task, observation kind) policy trained, then evaluated in every setting.
 
 `run_study` trains what is not trained yet (resuming unfinished runs), once per training seed, evaluates every
-(task, setting, observation, training seed) with one record file per combination
-(``<out>/trials/<task>-<setting>-<obs>[-seed<N>].json``; finished trials are kept, so a killed study loses
+(task, setting, observation kind, training seed) with one record file per combination
+(``<out>/trials/<task>-<setting>-<kind>[-seed<N>].json``; finished trials are kept, so a killed study loses
 none), and `write_report` turns the records into ``results.json``, a Markdown table (``table.md``) and a bar
 chart (``chart.png``: average success per setting, one bar per observation). A cell pools the trials of every
 training run it has records of: one run moves a cell by far more than 15 trials' noise.
@@ -17,8 +17,9 @@ import numpy as np
 
 from ...atomic import atomic_path, write_atomic, write_json
 from .. import TASKS
-from . import OBSERVATIONS, STUDY_SETTINGS, robot_home, seed_suffix
+from . import STUDY_SETTINGS, robot_home, seed_suffix
 from .evaluate import evaluate_policy
+from .observations import OBSERVATION_KINDS
 from .train import TrainConfig, load_checkpoint, summary, train_policy
 
 NOVEL = ("instance", "category", "instruction")  # the settings the target averages over (with pose apart)
@@ -28,11 +29,11 @@ def default_study_dir() -> Path:
     return robot_home() / "study"
 
 
-def trial_record(out_dir: Path, task: str, setting: str, obs: str, train_seed: int = 0) -> Path:
-    return Path(out_dir) / "trials" / f"{task}-{setting}-{obs}{seed_suffix(train_seed)}.json"
+def trial_record(out_dir: Path, task: str, setting: str, kind: str, train_seed: int = 0) -> Path:
+    return Path(out_dir) / "trials" / f"{task}-{setting}-{kind}{seed_suffix(train_seed)}.json"
 
 
-def run_study(tasks=TASKS, observations=OBSERVATIONS, settings=STUDY_SETTINGS, trials: int = 15, seed: int = 0,
+def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTINGS, trials: int = 15, seed: int = 0,
               out_dir: Path | None = None, bundle=None, train_config: TrainConfig | None = None,
               chart: Path | None = None, table: Path | None = None, progress: bool = True,
               train_seeds=(0,)) -> dict:
@@ -46,18 +47,18 @@ def run_study(tasks=TASKS, observations=OBSERVATIONS, settings=STUDY_SETTINGS, t
     for train_seed in train_seeds:
         config = replace(train_config or TrainConfig(), seed=train_seed)
         for task in tasks:
-            for obs in observations:
-                train_policy(task, obs, bundle=bundle, config=config, progress=progress)
+            for kind in kinds:
+                train_policy(task, kind, bundle=bundle, config=config, progress=progress)
                 for setting in settings:
                     if setting in get_task(task).settings:
-                        evaluate_policy(task, setting, obs, trials=trials, seed=seed, bundle=bundle,
+                        evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
                                         progress=progress, train_seed=train_seed,
-                                        record=trial_record(out_dir, task, setting, obs, train_seed))
+                                        record=trial_record(out_dir, task, setting, kind, train_seed))
     return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
 
 
 def _records(out_dir: Path) -> dict[tuple[str, str, str], list[dict]]:
-    """The trial records by (task, setting, observation): one per training run."""
+    """The trial records by (task, setting, observation kind): one per training run."""
     found: dict[tuple[str, str, str], list[dict]] = {}
     for path in sorted((Path(out_dir) / "trials").glob("*.json")):
         r = json.loads(path.read_text())
@@ -85,7 +86,7 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
     records = _records(out_dir)
     rate = {key: float(np.mean([o["success"] for r in runs for o in r["outcomes"][:trials]]))
             for key, runs in records.items() if all(len(r["outcomes"]) >= trials for r in runs)}
-    observations = [o for o in OBSERVATIONS if any(k[2] == o for k in records)] or list(OBSERVATIONS)
+    observations = [o for o in OBSERVATION_KINDS if any(k[2] == o for k in records)] or list(OBSERVATION_KINDS)
     lines = ["| task | setting | " + " | ".join(observations) + " |", "|---|---|" + "---|" * len(observations)]
     for task in tasks:
         for setting in STUDY_SETTINGS:

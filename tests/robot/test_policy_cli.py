@@ -13,11 +13,8 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "train", "--task", "stack", "--obs", "rgb"],
     ["robot", "train", "--task", "pour", "--obs", "depth"],
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--steps", "0"],
-    ["robot", "train", "--task", "pour", "--obs", "rgb", "--shift", "0.05", "0.05", "-0.01"],
-    ["robot", "train", "--task", "pour", "--obs", "rgb", "--scale", "0.8"],
-    ["robot", "train", "--task", "pour", "--obs", "rgb", "--mirror", "1.5"],
-    ["robot", "train", "--task", "pour", "--obs", "geometry", "--visual-votes"],
-    ["robot", "train", "--task", "pour", "--obs", "rgb", "--height-votes", "--shift", "0.05", "0.05", "0.02"],
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--recipe", "shift"],
+    ["robot", "train", "--task", "insert", "--obs", "rgb", "--recipe", "mirror"],  # insert's cameras are not mirrored
     ["robot", "train", "--task", "pour", "--obs", "rgb", "--seed", "-1"],
     ["robot", "eval", "--task", "stack", "--obs", "rgb"],
     ["robot", "eval", "--task", "open", "--setting", "instruction", "--obs", "rgb"],
@@ -42,30 +39,38 @@ def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
     assert err.count("\n") == 1 and err.startswith("uad-lite: error:"), err
 
 
-def test_missing_required_argument_exits_2(capsys):
+@pytest.mark.parametrize("argv", [
+    ["robot", "eval", "--task", "pour", "--setting", "pose"],  # no --obs
+    ["robot", "train", "--task", "pour", "--obs", "rgb", "--mirror", "0.5"],  # a switch of earlier editions: a recipe now
+])
+def test_bad_arguments_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as e:
-        main(["robot", "eval", "--task", "pour", "--setting", "pose"])
+        main(argv)
     assert e.value.code == 2 and capsys.readouterr().err.count("\n") == 1
 
 
-def test_train_with_visual_votes(tiny_demos, capsys, tmp_path):  # noqa: F811
+def test_train_with_the_mirror_recipe(capsys, tmp_path):
+    from uad_lite.robot.demos import record_demos
     from uad_lite.robot.policy.train import load_checkpoint
 
-    ckpt = tmp_path / "votes.pt"
-    assert main(["robot", "train", "--task", "insert", "--obs", "oracle", "--demos", str(tiny_demos), "--checkpoint",
-                 str(ckpt), "--steps", "2", "--visual-votes", "--json"]) == 0
+    demos, ckpt = tmp_path / "open", tmp_path / "mirror.pt"
+    record_demos("open", demos, 1, camera_size=(32, 32), progress=False)
+    assert main(["robot", "train", "--task", "open", "--obs", "oracle", "--recipe", "mirror", "--demos", str(demos),
+                 "--checkpoint", str(ckpt), "--steps", "2", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["complete"]
     state = load_checkpoint(ckpt)
-    assert state["model_config"]["visual_votes"] and "vote_prior.weight" in state["model"]
-    assert not state["model_config"]["height_votes"]
+    assert state["train_config"]["mirror"] == 0.5 and state["train_config"]["steps"] == 2
+    config = state["model_config"]
+    assert config["visual_votes"] and not config["robot_votes"] and not config["height_votes"]
+    assert "vote_prior.weight" in state["model"]
 
 
-def test_train_and_eval_with_height_votes_and_no_robot_votes(tiny_demos, capsys, tmp_path):  # noqa: F811
+def test_train_and_eval_with_the_height_votes_recipe(tiny_demos, capsys, tmp_path):  # noqa: F811
     from uad_lite.robot.policy.train import load_checkpoint
 
     ckpt = tmp_path / "heights.pt"
-    assert main(["robot", "train", "--task", "insert", "--obs", "geometry", "--demos", str(tiny_demos), "--checkpoint",
-                 str(ckpt), "--steps", "2", "--height-votes", "--no-robot-votes", "--json"]) == 0
+    assert main(["robot", "train", "--task", "insert", "--obs", "geometry", "--recipe", "height-votes", "--demos",
+                 str(tiny_demos), "--checkpoint", str(ckpt), "--steps", "2", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["complete"]
     config = load_checkpoint(ckpt)["model_config"]
     assert config["height_votes"] and not config["robot_votes"] and not config["visual_votes"]

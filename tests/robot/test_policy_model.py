@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 from uad_lite.robot.policy.data import rotation_target  # noqa: E402
 from uad_lite.robot.policy.observations import proprio_features  # noqa: E402
-from uad_lite.robot.policy.train import random_mirror, random_scale, random_shift  # noqa: E402
+from uad_lite.robot.policy.train import random_mirror  # noqa: E402
 from uad_lite.robot.policy.model import (KeyframePolicy, PolicyConfig, decode_action, decode_angles,  # noqa: E402
                                          policy_loss, rotation_soft_labels)
 
@@ -17,16 +17,17 @@ LOW, HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
 TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
 
 
-def tiny_policy(obs="rgb", views=2, size=(32, 48), seed=0):
+def tiny_policy(kind="rgb", views=2, size=(32, 48), seed=0):
     torch.manual_seed(seed)
-    return KeyframePolicy(PolicyConfig(obs=obs, views=views, low=LOW, high=HIGH, max_steps=7, image_size=size, **TINY))
+    return KeyframePolicy(PolicyConfig(kind=kind, views=views, low=LOW, high=HIGH, max_steps=7, image_size=size,
+                                       **TINY))
 
 
 def batch(policy, b=3, seed=0):
     g = torch.Generator().manual_seed(seed)
     c = policy.config
     v, (h, w) = c.views, c.image_size
-    cv = {"rgb": 3, "oracle": 1, "affordance": 1, "geometry": 0}.get(c.obs)
+    cv = {"rgb": 3, "oracle": 1, "affordance": 1, "geometry": 0}.get(c.kind)
     visual = torch.rand(b, v, cv, h, w, generator=g) * 2 - 1 if cv is not None else \
         torch.randn(b, v, c.feature_dim, 3, 4)
     geom = torch.rand(b, v, 4, h, w, generator=g) * 2 - 1
@@ -35,12 +36,12 @@ def batch(policy, b=3, seed=0):
     return visual, geom, valid, proprio, torch.tensor([0, 2, 9])[:b]
 
 
-@pytest.mark.parametrize("obs", ["rgb", "oracle", "dinov2", "geometry"])
-def test_output_shapes(obs):
-    p = tiny_policy(obs)
+@pytest.mark.parametrize("kind", ["rgb", "oracle", "dinov2", "geometry"])
+def test_output_shapes(kind):
+    p = tiny_policy(kind)
     visual, *rest = batch(p)
     vis = p.visual(visual)
-    assert vis.shape == (3, 2, {"oracle": 1, "geometry": 0}.get(obs, 3), 32, 48)
+    assert vis.shape == (3, 2, {"oracle": 1, "geometry": 0}.get(kind, 3), 32, 48)
     assert vis.numel() == 0 or vis.abs().max() <= 1
     out = p(vis, *rest)
     assert out["pos"].shape == (3, 3) and out["rot_logits"].shape == (3, 3, 36) and out["grip_logit"].shape == (3,)
@@ -78,7 +79,7 @@ def test_visual_votes_add_a_projection_of_the_visual_channels_to_the_vote_logits
     expect = expect / (expect * before["weights"]).sum(1, keepdim=True)
     seen = before["weights"] > 0
     torch.testing.assert_close(ratio[seen], expect[seen], rtol=1e-4, atol=1e-5)
-    assert KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "obs": "geometry", "visual_votes": True})).vote_prior is None
+    assert KeyframePolicy(PolicyConfig(**{**plain.config.to_dict(), "kind": "geometry", "visual_votes": True})).vote_prior is None
 
 
 def test_height_votes_scale_each_pixels_height_and_keep_its_xy_offset():
@@ -98,49 +99,6 @@ def test_height_votes_scale_each_pixels_height_and_keep_its_xy_offset():
     torch.testing.assert_close(votes[:, :-1, 2], 0.5 * xyz[..., 2])  # 2 cm up votes for 1 cm, 4 cm up for 2 cm
     torch.testing.assert_close(before[:, :-1, 2], xyz[..., 2] + plain.config.offset_scale_m * math.log(0.5))
     torch.testing.assert_close(votes[:, -1], before[:, -1])  # the TCP's vote keeps its offset
-
-
-def test_random_shift_moves_every_vote_with_the_target():
-    p = tiny_policy()
-    visual, geom, valid, proprio, step = batch(p)
-    target = torch.rand(3, 3)
-    g = torch.Generator().manual_seed(1)
-    geom2, proprio2, target2 = random_shift(geom, proprio, target, (0.05, 0.05, 0.02), LOW, HIGH, g)
-    delta = target2 - target
-    assert torch.all(delta.abs() <= torch.tensor([0.05, 0.05, 0.02])) and torch.all(delta.abs().amax(0) > 0)
-    assert torch.equal(geom2[:, :, 0], geom[:, :, 0])
-    assert torch.equal(proprio2[:, 3:], proprio[:, 3:])  # depth and rotation stay
-    # Untrained, every vote is its point (or the TCP): all of them, and so the prediction, move by the target's shift.
-    before = p(p.visual(visual), geom, valid, proprio, step)
-    after = p(p.visual(visual), geom2, valid, proprio2, step)
-    torch.testing.assert_close(after["votes"] - before["votes"], delta[:, None].expand_as(before["votes"]))
-    same = random_shift(geom, proprio, target, (0.0, 0.0, 0.0), LOW, HIGH, g)
-    assert same[0] is geom and same[2] is target
-
-
-def test_random_scale_scales_every_valid_point_with_the_target_about_the_table():
-    p = tiny_policy()
-    visual, geom, valid, proprio, step = batch(p)
-    geom = geom * 0.5  # well inside the box, so that nothing is clipped
-    proprio[:, :3] *= 0.5
-    target = p.denormalise(torch.rand(3, 3) - 0.5, 1)
-    geom2, proprio2, target2 = random_scale(geom, valid, proprio, target, 0.4, LOW, HIGH,
-                                            torch.Generator().manual_seed(1))
-    points = lambda g: p.denormalise(g[:, :, 1:4], 2).permute(0, 1, 3, 4, 2)  # noqa: E731
-    centre = torch.cat([target[:, :2], torch.zeros(3, 1)], 1)
-    factor = (target2 - centre).norm(dim=1) / (target - centre).norm(dim=1)
-    assert torch.all((factor >= 1 / 1.4 - 1e-6) & (factor <= 1.4 + 1e-6)) and factor.std() > 0
-    torch.testing.assert_close(target2[:, :2], target[:, :2])  # the centre is the table point under the target
-    expect = centre.view(3, 1, 1, 1, 3) + factor.view(3, 1, 1, 1, 1) * (points(geom) - centre.view(3, 1, 1, 1, 3))
-    torch.testing.assert_close(points(geom2)[valid], expect[valid], rtol=0, atol=1e-5)
-    assert torch.equal(points(geom2)[~valid], points(geom)[~valid])  # points outside the workspace stay
-    torch.testing.assert_close(p.denormalise(proprio2[:, :3], 1),
-                               centre + factor[:, None] * (p.denormalise(proprio[:, :3], 1) - centre), rtol=0, atol=1e-5)
-    assert torch.equal(geom2[:, :, 0], geom[:, :, 0]) and torch.equal(proprio2[:, 3:], proprio[:, 3:])
-    g = torch.Generator().manual_seed(1)
-    state = g.get_state()
-    same = random_scale(geom, valid, proprio, target, 0.0, LOW, HIGH, g)
-    assert same[0] is geom and same[2] is target and torch.equal(g.get_state(), state)
 
 
 def test_random_mirror_gives_the_samples_of_the_mirrored_scene():

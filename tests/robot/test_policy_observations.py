@@ -4,8 +4,8 @@ from scipy.spatial.transform import Rotation
 
 from uad_lite import errors
 from uad_lite.robot.policy.observations import (CROP_FILL, CROP_SIZE, DEPTH_SCALE_M, MIN_OBJECT_PIXELS,
-                                                 BackboneViews, ObservationEncoder, geometry_channels,
-                                                 object_boxes, proprio_features, visual_input)
+                                                 OBSERVATION_KINDS, BackboneViews, Frame, ObservationEncoder,
+                                                 geometry_channels, object_boxes, observation_kind, proprio_features)
 
 LOW, HIGH = (0.0, -0.5, 0.0), (1.0, 0.5, 0.5)
 
@@ -38,27 +38,38 @@ def test_proprio_features_normalise_position_and_encode_rotation():
 
 def test_visual_inputs_are_in_minus_one_one():
     rgb = np.random.default_rng(0).integers(0, 256, (2, 4, 5, 3), dtype=np.uint8)
-    v = visual_input("rgb", rgb=rgb)
-    assert v.shape == (2, 3, 4, 5) and v.min() >= -1 and v.max() <= 1
-    np.testing.assert_allclose(v[1, 2, 3, 4], rgb[1, 3, 4, 2] / 127.5 - 1)
+    robot, valid = np.zeros((2, 4, 5), bool), np.ones((2, 4, 5), bool)
     mask = np.zeros((2, 4, 5), bool)
     mask[0, 1, 1] = True
-    m = visual_input("oracle", part_mask=mask)
+    frame = Frame(rgb, valid, np.zeros((2, 4, 5, 3)), "x", robot_mask=robot, part_mask=mask)
+    v = OBSERVATION_KINDS["rgb"].encode(frame, None)
+    assert v.shape == (2, 3, 4, 5) and v.min() >= -1 and v.max() <= 1
+    np.testing.assert_allclose(v[1, 2, 3, 4], rgb[1, 3, 4, 2] / 127.5 - 1)
+    m = OBSERVATION_KINDS["oracle"].encode(frame, None)
     assert m.shape == (2, 1, 4, 5) and set(np.unique(m)) == {-1.0, 1.0} and m[0, 0, 1, 1] == 1
+    assert OBSERVATION_KINDS["geometry"].encode(frame, None).shape == (2, 0, 4, 5)
     aff = np.full((2, 4, 5), 0.1, np.float32)
     aff[1, 2, 2], aff[0, 0, 0], aff[0, 3, 3] = 0.2, 0.9, 0.8
-    robot, valid = np.zeros((2, 4, 5), bool), np.ones((2, 4, 5), bool)
     robot[0, 0, 0], valid[0, 3, 3] = True, False  # the two strongest responses: on the arm, outside the box
-    a = visual_input("affordance", affordance=aff, robot_mask=robot, valid=valid)
+    a = OBSERVATION_KINDS["affordance"].encode(frame, aff)
     assert a.shape == (2, 1, 4, 5)
     assert a[0, 0, 0, 0] == a[0, 0, 3, 3] == -1  # cleared
     assert a[0, 0, 1, 1] == a[0, 0, 0, 1] == -1  # and so is the arm's one-pixel rim
     assert a[1, 0, 2, 2] == 1 and a.max() == 1  # scaled to the strongest remaining response over the views
     np.testing.assert_allclose(a[0, 0, 2, 2], 2 * 0.1 / 0.2 - 1, atol=1e-6)
-    empty = visual_input("affordance", affordance=np.zeros((2, 4, 5)), robot_mask=robot, valid=valid)
+    empty = OBSERVATION_KINDS["affordance"].encode(frame, np.zeros((2, 4, 5)))
     assert (empty == -1).all()  # an empty map is not blown up
-    with pytest.raises(errors.ConfigError):
-        visual_input("depth", rgb=rgb)
+    with pytest.raises(errors.ConfigError, match="unknown observation 'depth'.*affordance, rgb, dinov2"):
+        observation_kind("depth")
+
+
+def test_the_kinds_table_says_what_each_needs():
+    assert list(OBSERVATION_KINDS) == ["affordance", "rgb", "dinov2", "oracle", "geometry"]
+    assert [k.name for k in OBSERVATION_KINDS.values() if k.needs_model] == ["affordance", "dinov2"]
+    assert {k.name: k.channels for k in OBSERVATION_KINDS.values()} == \
+        {"affordance": 1, "rgb": 3, "dinov2": 3, "oracle": 1, "geometry": 0}
+    assert [k.name for k in OBSERVATION_KINDS.values() if k.backbone_only] == ["dinov2"]
+    assert observation_kind(OBSERVATION_KINDS["rgb"]) is OBSERVATION_KINDS["rgb"]
 
 
 def test_object_boxes_split_objects_where_their_points_jump():

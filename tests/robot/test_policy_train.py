@@ -86,7 +86,7 @@ def test_geometry_control_has_no_visual_channel(tiny_demos, tmp_path):
 
 
 def test_resume_after_kill_gives_the_same_weights(tiny_demos, tmp_path):
-    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3, shift_m=(0.05, 0.05, 0.02), scale=0.3)
+    config = dict(steps=40, checkpoint_every=4, warmup=5, lr=2e-3)
     whole = tmp_path / "whole.pt"
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=whole, model_config=TINY, progress=False,
                  config=TrainConfig(**config))
@@ -138,19 +138,38 @@ def test_a_checkpoint_refuses_demonstrations_recorded_again(tiny_checkpoint, tin
                         config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
 
 
-def test_checkpoint_from_before_the_augmentation_options_counts_as_without_them(tiny_checkpoint, tiny_demos, tmp_path):
+def test_checkpoints_of_earlier_editions_load_or_are_refused_by_name(tiny_checkpoint, tiny_demos, tmp_path):
     state = load_checkpoint(tiny_checkpoint)
-    del state["train_config"]["shift_m"], state["train_config"]["scale"], state["train_config"]["mirror"]
+    config = dict(state["train_config"])
+    # As the study's checkpoints were saved before this edition: the retired augmentations recorded as off, no
+    # mirror option yet, and the observation kind under the model config's old key.
+    del state["train_config"]["mirror"]
+    state["train_config"].update(shift_m=(0.0, 0.0, 0.0), scale=0.0)
+    state["model_config"]["obs"] = state["model_config"].pop("kind")
     old = tmp_path / "old.pt"
     torch.save(state, old)
-    assert train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, config=TrainConfig(**state["train_config"]),
+    assert train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, config=TrainConfig(**config),
                         progress=False)["complete"]
-    with pytest.raises(errors.ConfigError, match="other settings"):
+    assert PolicyAgent(old).config.kind == "oracle"
+    state["train_config"]["shift_m"] = (0.05, 0.05, 0.02)  # trained with the shift on
+    torch.save(state, old)
+    with pytest.raises(errors.ConfigError, match=r"trained with shift_m=\(0.05, 0.05, 0.02\), an augmentation"):
         train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, progress=False,
-                     config=TrainConfig(**{**state["train_config"], "shift_m": (0.05, 0.05, 0.02)}))
-    with pytest.raises(errors.ConfigError, match="other settings"):
-        train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=old, progress=False,
-                     config=TrainConfig(**{**state["train_config"], "scale": 0.3}))
+                     config=TrainConfig(**config))
+    assert PolicyAgent(old).kind.name == "oracle"  # evaluation needs only the weights and the model config
+
+
+def test_recipes_name_the_study_and_its_variants():
+    from uad_lite.robot.policy.train import RECIPES, recipe
+
+    assert recipe("study") == (TrainConfig(), {})
+    config, model = recipe("mirror", seed=2)
+    assert (config.mirror, config.steps, config.seed) == (0.5, 4000, 2)
+    assert model == {"visual_votes": True, "robot_votes": False}
+    assert recipe("mirror", steps=10)[0].steps == 10  # given settings win over the recipe's
+    assert set(RECIPES) == {"study", "mirror", "height-votes"}
+    with pytest.raises(errors.ConfigError, match="unknown recipe 'shift'"):
+        recipe("shift")
 
 
 def test_mirrored_training_on_mirror_image_cameras(tmp_path):
