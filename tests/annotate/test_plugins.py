@@ -14,7 +14,7 @@ from uad_lite.annotate.vlm import RegionRequest
 from uad_lite.errors import ConfigError, WeightsError
 from wire import ScriptedServer
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "plugins" / "example-ollama"
+EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "examples" / "ollama-plugin"
 
 
 def test_builtins():
