@@ -14,8 +14,8 @@ Three measurements (each prints a markdown table):
 - ``--rules``: each geometric part rule run on the assets of its categories that their package
   splits into parts, scored by the IoU of the rule's part with the package's part of the same name.
 
-    python bench/annotate.py --bundle /tmp/bundle_rand --objects 8 --jobs 2
-    python bench/annotate.py --quality /work/data/annotations --plot docs/annotation_similarity.png
+    python bench/annotate.py --bundle BUNDLE --objects 8 --jobs 2
+    python bench/annotate.py --quality DATA/annotations --plot docs/annotation_similarity.png
     python bench/annotate.py --rules
 """
 

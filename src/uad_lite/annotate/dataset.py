@@ -275,7 +275,7 @@ class AnnotationItem:
 class AnnotationDataset:
     """The triples of an annotation folder, for training and held-out evaluation.
 
-    >>> ds = AnnotationDataset("/data/annotations")
+    >>> ds = AnnotationDataset("DATA/annotations")
     >>> train, test = ds.split(by="category", fraction=0.2, seed=0)
     >>> item = train[0]; item.rgb(), item.instruction, item.affordance(), item.target_mask()
     """
