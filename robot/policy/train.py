@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from ... import errors
-from ...atomic import atomic_path
 from ..cameras import mirror_order
 from . import default_checkpoint, default_demos_dir
 from .data import EULER
@@ -76,24 +75,17 @@ def recipe(name: str, **train) -> tuple[TrainConfig, dict]:
     return TrainConfig(**{**r.train, **train}), dict(r.model)
 
 
-def save_atomic(obj, path: Path) -> None:
-    """torch.save to a temporary file beside `path`, then rename onto it."""
-    import torch
-
-    with atomic_path(path) as tmp:
-        torch.save(obj, tmp)
-
-
 def load_checkpoint(path: Path) -> dict:
-    import torch
+    """A policy checkpoint (a `uad_lite.nn.statefile`: no pickle, no code run from the file)."""
+    from ...nn.statefile import load_state
 
     path = Path(path)
     if not path.is_file():
         raise errors.ConfigError(f"no policy checkpoint at {path} (train it with `uad-lite robot train`)")
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:
-        raise errors.ConfigError(f"unreadable policy checkpoint {path}: {e}") from None
+        return load_state(path)
+    except errors.WeightsError as e:
+        raise errors.ConfigError(f"unreadable policy checkpoint: {e}") from None
 
 
 def check_observation_version(state: dict, path: Path) -> None:
@@ -347,6 +339,7 @@ class _Run:
         """Optimise to `config.steps`, saving the checkpoint every `config.checkpoint_every` steps and at the end."""
         import torch
 
+        from ...nn.statefile import save_state
         from .model import policy_loss
 
         config, policy = self.config, self.policy
@@ -385,7 +378,7 @@ class _Run:
                 window = []
                 self.wall += time.perf_counter() - t0
                 t0 = time.perf_counter()
-                save_atomic(self.snapshot(meta, self.step == config.steps), checkpoint)
+                save_state(checkpoint, self.snapshot(meta, self.step == config.steps))
         if bar is not None:
             bar.close()
 
