@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from ..atomic import write_atomic, write_json
 from ..errors import AssetError, ConfigError
 from .assets import Asset
-from .dataset import write_json
 from .rooms import PLACEMENT, RoomObject, RoomRenderer, load_pieces, sample_camera, stage
 
 FORMAT = "uad-lite-rooms"
@@ -253,8 +253,6 @@ def _render_room(out: Path, room, plan: dict, config: RoomConfig, rng) -> list[d
 
 def _commit(out: Path, meta: dict, rows: list[dict], done: int) -> None:
     """Publish the views of the first `done` rooms: the rows first, then the resume point."""
-    tmp = out / f".views.jsonl.{os.getpid()}.tmp"
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    os.replace(tmp, out / "views.jsonl")
+    write_atomic(out / "views.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     meta["done"] = done
     write_json(out / "meta.json", meta)

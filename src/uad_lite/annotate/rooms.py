@@ -13,7 +13,6 @@ their parts, as the ``procedural`` and ``folder`` sources make them.
 
 from __future__ import annotations
 
-import os
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -23,8 +22,6 @@ import numpy as np
 from ..errors import AssetError
 from .assets import Asset, packaged_textures, part_of
 from .scene import mesh_nodes
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 # Where each category stands: big furniture on the floor against the back wall, appliances and the
 # faucet on counters, everything else on any support.

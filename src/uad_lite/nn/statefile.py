@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from ..atomic import atomic_path
 from ..errors import WeightsError
 
 FORMAT = "uad-lite-state"
@@ -28,21 +28,14 @@ TENSOR, TUPLE, ITEMS = "__tensor__", "__tuple__", "__items__"
 
 
 def save_state(path: str | os.PathLike, state: dict) -> None:
-    """Write `state` to `path` atomically (a temporary file beside it, then a rename)."""
+    """Write `state` to `path` atomically (`uad_lite.atomic`)."""
     from safetensors.torch import save_file
 
     path = Path(path)
     tensors: dict[str, torch.Tensor] = {}
     doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "state": _encode(state, tensors)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata={METADATA_KEY: json.dumps(doc)})
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata={METADATA_KEY: json.dumps(doc)})
 
 
 def load_state(path: str | os.PathLike) -> dict:

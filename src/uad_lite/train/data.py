@@ -222,7 +222,5 @@ def write_room_heldout(rooms, splits: Splits, out: str | os.PathLike, per_split:
                          "split": split, "category": category, "part": part})
             counts[split] += 1
     rows.sort(key=lambda r: r["image"])     # rows of one image next to each other share its backbone pass
-    tmp = out / "annotations.jsonl.tmp"
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    os.replace(tmp, out / "annotations.jsonl")
+    write_atomic(out / "annotations.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     return dict(counts)

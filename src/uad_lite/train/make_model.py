@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from ..atomic import write_json
 from ..errors import ConfigError, UADError
 
 PRESETS = {"model": "rooms", "study": "rooms-study"}
@@ -69,9 +69,7 @@ class Stages:
         result = fn()
         seconds = round(time.time() - t0, 1)
         self.record.setdefault(name, []).append(seconds)
-        tmp = self.path.with_name(f".{self.path.name}.tmp")
-        tmp.write_text(json.dumps(self.record, indent=1))
-        os.replace(tmp, self.path)
+        write_json(self.path, self.record)
         print(f"[{name}] {seconds:.0f} s", flush=True)
         return result
 
