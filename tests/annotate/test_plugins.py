@@ -14,7 +14,7 @@ from uad_lite.annotate.vlm import RegionRequest
 from uad_lite.errors import ConfigError, WeightsError
 from wire import ScriptedServer
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "plugins" / "example-ollama"
+EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "examples" / "ollama-plugin"
 
 
 def test_builtins():
@@ -68,6 +68,29 @@ def test_duplicate_names_are_refused():
 
     with pytest.raises(ConfigError, match="two clusterer plugins are named 'meanshift'"):
         build_registry(plugin_manager(extra=(Plugin(),), entry_points=False))
+
+
+def test_a_plugin_that_breaks_its_contract_is_refused_by_name():
+    class Rule:  # a part labeller without `label`
+        name = "half-rule"
+
+        def applies_to(self, category):
+            return True
+
+        def parts_for(self, category):
+            return ["body"]
+
+        def fit(self, surface, category):
+            return {}
+
+    class Plugin:
+        @hookimpl
+        def uad_lite_part_labellers(self):
+            return [Rule]
+
+    reg = build_registry(plugin_manager(extra=(Plugin(),), entry_points=False))
+    with pytest.raises(ConfigError, match="part-labeller plugin 'half-rule' .* lacks label .*PartLabeller"):
+        reg.create("part-labeller", "half-rule")
 
 
 def test_coverage_selector_prefers_the_view_showing_most_regions():

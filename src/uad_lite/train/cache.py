@@ -28,6 +28,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..atomic import atomic_path, write_atomic, write_json
 from ..errors import ConfigError
 from .composite import Backgrounds, ObjectView, SceneComposer, photometric
 from .targets import area_pool, process_targets
@@ -73,12 +74,6 @@ class ViewRef:
     category: str
     instructions: list[str]
     load: Callable[[], ObjectView]
-
-
-def _atomic_json(path: Path, doc) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1))
-    os.replace(tmp, path)
 
 
 class FeatureCache:
@@ -127,10 +122,10 @@ class _CacheWriter:
         else:
             self.done = 0
             np.save(folder / "embeddings.npy", np.asarray(embed(instructions), np.float32))
-            _atomic_json(folder / "instructions.json", instructions)
-            _atomic_json(folder / "tasks.json", tasks)
+            write_json(folder / "instructions.json", instructions)
+            write_json(folder / "tasks.json", tasks)
             (folder / "scenes.jsonl").write_text("")
-            _atomic_json(meta_path, {**self.identity, "done": 0})
+            write_json(meta_path, {**self.identity, "done": 0})
         mode = "r+" if self.done else "w+"
         rows, cols = grid
         self.features = np.memmap(folder / "features.f16", np.float16, mode, shape=(n, dim, rows, cols))
@@ -158,12 +153,10 @@ class _CacheWriter:
             for array in (self.features, self.targets, self.similarity):
                 if array is not None:
                     array.flush()
-            np.save(self.slot_path.with_suffix(".tmp.npy"), self.slots)
-            os.replace(self.slot_path.with_suffix(".tmp.npy"), self.slot_path)
-            tmp = self.folder / "scenes.jsonl.tmp"
-            tmp.write_text("\n".join(self.log) + "\n")
-            os.replace(tmp, self.folder / "scenes.jsonl")
-            _atomic_json(self.folder / "meta.json", {**self.identity, "done": i + 1})
+            with atomic_path(self.slot_path) as tmp, open(tmp, "wb") as f:
+                np.save(f, self.slots)
+            write_atomic(self.folder / "scenes.jsonl", "\n".join(self.log) + "\n")
+            write_json(self.folder / "meta.json", {**self.identity, "done": i + 1})
 
     def close(self) -> FeatureCache:
         if self.previews:
