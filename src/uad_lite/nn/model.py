@@ -78,14 +78,16 @@ def save_head_folder(folder: str | Path, checkpoint: Checkpoint) -> Path:
     training machine's data path)."""
     from safetensors.torch import save_file
 
+    from ..atomic import atomic_path, write_atomic
+
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    save_file({k: v.contiguous() for k, v in checkpoint.head_state.items()}, str(folder / "head.safetensors"))
+    with atomic_path(folder / "head.safetensors") as tmp:
+        save_file({k: v.contiguous() for k, v in checkpoint.head_state.items()}, str(tmp))
     meta = dict(checkpoint.meta)
     if "data" in meta:
         meta["data"] = {k: v for k, v in meta["data"].items() if k != "path"}
     doc = {"format": CHECKPOINT_FORMAT, "model": checkpoint.config.to_dict(), "meta": meta}
-    (folder / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
+    write_atomic(folder / "config.json", json.dumps(doc, indent=2) + "\n")
     return folder
 
 
