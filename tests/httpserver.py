@@ -16,10 +16,15 @@ class Reply:
     body: object = None          # dict/list -> JSON; str/bytes -> sent as is; callable(request) -> either
     headers: dict = field(default_factory=dict)
     delay: float = 0.0           # seconds to wait before answering (to provoke client timeouts)
+    cut_after: int | None = None  # send only this many bytes of the body, then close (a cut-off download)
 
 
 class ScriptedServer:
-    """Serves `replies` in order (the last one repeats); records every request as (path, headers, json)."""
+    """Serves `replies` in order (the last one repeats); records every request as (method, path, headers, json).
+
+    GET and HEAD get the same replies as POST (HEAD without the body); a callable `replies(request)`
+    can serve files by path.
+    """
 
     def __init__(self, replies: list[Reply] | Callable[[dict], Reply]):
         self.replies = replies
@@ -27,14 +32,25 @@ class ScriptedServer:
         server = self
 
         class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
             def do_POST(self):  # noqa: N802 (http.server's naming)
+                self._answer()
+
+            def do_GET(self):  # noqa: N802
+                self._answer()
+
+            def do_HEAD(self):  # noqa: N802
+                self._answer()
+
+            def _answer(self):
                 length = int(self.headers.get("content-length", 0))
-                raw = self.rfile.read(length)
+                raw = self.rfile.read(length) if length else b""
                 try:
-                    payload = json.loads(raw)
+                    payload = json.loads(raw) if raw else None
                 except ValueError:
                     payload = None
-                request = {"path": self.path, "headers": dict(self.headers), "json": payload}
+                request = {"method": self.command, "path": self.path, "headers": dict(self.headers), "json": payload}
                 reply = server._next(request)
                 if reply.delay:
                     time.sleep(reply.delay)
@@ -43,12 +59,15 @@ class ScriptedServer:
                     body.encode() if isinstance(body, str) else json.dumps(body).encode())
                 try:
                     self.send_response(reply.status)
-                    self.send_header("content-type", "application/json")
-                    self.send_header("content-length", str(len(data)))
-                    for k, v in reply.headers.items():
+                    headers = {"content-type": "application/json", "content-length": str(len(data)), **reply.headers}
+                    for k, v in headers.items():
                         self.send_header(k, v)
+                    if reply.cut_after is not None:
+                        self.send_header("connection", "close")
+                        self.close_connection = True
                     self.end_headers()
-                    self.wfile.write(data)
+                    if self.command != "HEAD":
+                        self.wfile.write(data if reply.cut_after is None else data[:reply.cut_after])
                 except (BrokenPipeError, ConnectionResetError):
                     pass  # the client gave up (timeout test)
 

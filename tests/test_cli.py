@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from uad_lite.assets import COFFEE
@@ -66,3 +67,19 @@ def test_bundle_info_and_verify(tiny_bundle, tmp_path):
 def test_bundle_build_if_missing_is_a_no_op_on_a_valid_bundle(tiny_bundle):
     done = run("bundle", "build", "--if-missing", "--out", tiny_bundle.path)
     assert done.returncode == 0 and "already present and valid" in done.stdout
+
+
+@pytest.mark.parametrize("args, extra, absent", [
+    (["robot", "expert", "--task", "pour", "--trials", "1"], "robot", ["mujoco", "placo", "pybullet", "scipy"]),
+    (["train", "--data", "{tmp}/data", "--out", "{tmp}/run.pt"], "train", ["torch", "transformers"]),
+    (["annotate", "--source", "metaworld", "--out", "{tmp}/out", "--limit", "1"], "annotate",
+     ["pluggy", "trimesh", "mujoco", "scipy", "sklearn"]),
+    (["eval", "--dataset", "mask:{tmp}/data"], "eval", ["sklearn", "matplotlib"]),
+])
+def test_commands_without_their_extra_name_it_in_one_line(args, extra, absent, tmp_path):
+    """In a process where the extra's packages cannot be imported (as in an install without the extra)."""
+    script = (f"import sys; sys.modules.update(dict.fromkeys({absent!r})); "
+              "from uad_lite.cli import main; sys.exit(main(sys.argv[1:]))")
+    args = [a.format(tmp=tmp_path) for a in args]
+    done = subprocess.run([sys.executable, "-c", script, *args], capture_output=True, text=True, timeout=300)
+    assert_one_line_error(done, f"pip install 'uad-lite[{extra}]'")

@@ -1,15 +1,18 @@
 """Model bundles: a folder of ONNX graphs, a tokenizer and a manifest that the runtime loads.
 
 Where bundles live: ``$UAD_LITE_BUNDLE`` names the default bundle folder outright; otherwise it is
-``$UAD_LITE_HOME/bundles/<DEFAULT_BUNDLE>`` with ``$UAD_LITE_HOME`` defaulting to ``~/.cache/uad-lite``.
-``uad-lite bundle build`` writes it there; any other folder can be passed to :func:`uad_lite.load`.
+``$UAD_LITE_HOME/bundles/<DEFAULT_BUNDLE>`` with ``$UAD_LITE_HOME`` defaulting to
+``$XDG_CACHE_HOME/uad-lite`` (``~/.cache/uad-lite``). ``uad-lite bundle build`` or ``bundle pull`` writes it
+there; any other folder can be passed to :func:`uad_lite.load`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,8 +26,11 @@ REQUIRED_SECTIONS = ("preprocess", "backbone", "head", "text_encoder", "files")
 
 
 def home() -> Path:
-    """Folder for uad-lite's caches and bundles (``$UAD_LITE_HOME``, default ``~/.cache/uad-lite``)."""
-    return Path(os.environ.get("UAD_LITE_HOME") or Path.home() / ".cache" / "uad-lite")
+    """Folder for uad-lite's caches and bundles: ``$UAD_LITE_HOME``, else ``$XDG_CACHE_HOME/uad-lite``,
+    else ``~/.cache/uad-lite``."""
+    if os.environ.get("UAD_LITE_HOME"):
+        return Path(os.environ["UAD_LITE_HOME"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uad-lite"
 
 
 def default_bundle_path() -> Path:
@@ -55,7 +61,8 @@ class Bundle:
         A full sha256 check is :meth:`verify`; sizes alone catch missing and truncated files cheaply.
         """
         folder = Path(path) if path is not None else default_bundle_path()
-        hint = "" if path is not None else " (build it with `uad-lite bundle build`, or set UAD_LITE_BUNDLE)"
+        hint = "" if path is not None else (": make it with `uad-lite bundle build` (no torch needed) or "
+                                            "`uad-lite bundle pull hf://OWNER/NAME`, or set UAD_LITE_BUNDLE")
         if not folder.is_dir():
             raise BundleError(f"no bundle at {folder}{hint}")
         manifest_path = folder / MANIFEST
@@ -107,3 +114,25 @@ class Bundle:
     @property
     def name(self) -> str:
         return self.manifest.get("name", self.path.name)
+
+
+@contextlib.contextmanager
+def replace_folder(out: Path):
+    """Yield an empty folder beside `out` to fill; if the block succeeds it becomes `out` (replacing
+    what was there), else it is removed: a killed or failed write leaves no half folder."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        yield tmp
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -54,5 +54,6 @@ def interpolate(pos_embed: np.ndarray, rows: int, cols: int, mode: str) -> np.nd
     """Resize a (1, 1 + S*S, C) position table (class slot first) to (1, 1 + rows*cols, C)."""
     side = int(round((pos_embed.shape[1] - 1) ** 0.5))
     cls, grid = pos_embed[:, :1], pos_embed[0, 1:].reshape(side, side, -1).astype(np.float64)
-    resized = np.einsum("ih,hwc,jw->ijc", resize_matrix(side, rows, mode), grid, resize_matrix(side, cols, mode))
+    # Rows, then columns, as two matrix products (a single three-operand einsum takes about a second).
+    resized = np.matmul(resize_matrix(side, cols, mode), np.tensordot(resize_matrix(side, rows, mode), grid, 1))
     return np.concatenate([cls, resized.reshape(1, rows * cols, -1).astype(pos_embed.dtype)], axis=1)

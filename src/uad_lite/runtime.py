@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence, overload
@@ -18,24 +19,13 @@ from .errors import ConfigError
 from .image import ImageLike, load_image
 from .maps import AffordanceMap
 from .preprocess import Preprocess
-from .text import check_instruction, check_instructions, text_encoder_from_manifest
+from .sessions import create_session, default_num_threads, resolve_providers
+from .text import TextEncoder, check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096
 PRECISIONS = ("fp32", "int8")
-
-
-def default_num_threads() -> int:
-    """``$UAD_LITE_NUM_THREADS``, else the number of CPUs this process may run on."""
-    env = os.environ.get("UAD_LITE_NUM_THREADS")
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            raise ConfigError(f"UAD_LITE_NUM_THREADS must be an integer, got {env!r}") from None
-        if n < 1:
-            raise ConfigError(f"UAD_LITE_NUM_THREADS must be at least 1, got {n}")
-        return n
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+# Makes text encoders in the background: onnxruntime releases the GIL while it loads a graph.
+_LOADER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uad-lite-loader")
 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
@@ -68,44 +58,50 @@ class Model:
     """
 
     def __init__(self, bundle: Bundle, num_threads: int | None = None, precision: str = "fp32",
-                 max_side: int | None = None):
-        import onnxruntime as ort
-
+                 max_side: int | None = None, providers: str | Sequence[str] | None = None):
         self.bundle = bundle
         manifest = bundle.manifest
         self.num_threads = num_threads or default_num_threads()
         self.precision = precision
+        self.providers = resolve_providers(providers)
         self.preprocess = Preprocess.from_dict(manifest["preprocess"])
         if max_side is not None:
             self.preprocess = replace(self.preprocess, max_side=max_side)
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = self.num_threads
-        options.inter_op_num_threads = 1
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        # Sessions are called in turn (backbone, head, text): spinning threads would steal each other's cores.
-        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-
-        def session(path: Path):
-            return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-
         backbone = manifest["backbone"]
         if precision not in PRECISIONS:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if precision == "int8" and "int8_file" not in backbone:
             raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
-        self._backbone = session(bundle.file(backbone["int8_file" if precision == "int8" else "file"]))
+        self._backbone = self._session(bundle.file(backbone["int8_file" if precision == "int8" else "file"]))
         self._pos_table = np.load(bundle.file(backbone["pos_embed"]))
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
-        self._stem = session(bundle.file(head["stem"]))
-        self._query = session(bundle.file(head["query"]))
-        self.text_encoder = text_encoder_from_manifest(bundle, session)
+        self._stem = self._session(bundle.file(head["stem"]))
+        self._query = self._session(bundle.file(head["query"]))
+        self._text_encoder: Future | None = None  # made when first needed, see `text_encoder`
         self._pos_cache: dict[tuple[int, int], np.ndarray] = {}
         self._text_cache: OrderedDict[str, np.ndarray] = OrderedDict()
         self._lock = threading.Lock()
 
+    def _session(self, path: Path):
+        return create_session(path, num_threads=self.num_threads, providers=self.providers,
+                              sha256=self.bundle.manifest["files"][path.name]["sha256"])
+
+    @property
+    def text_encoder(self) -> TextEncoder:
+        """The bundle's instruction encoder (an ONNX session, or OpenAI's API), created when first needed."""
+        return self._load_text_encoder().result()
+
+    def _load_text_encoder(self) -> Future:
+        """Start making the text encoder in the background (once), so that it loads while the backbone runs."""
+        with self._lock:
+            if self._text_encoder is None:
+                self._text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle, self._session)
+            return self._text_encoder
+
     def __repr__(self) -> str:
-        return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision})"
+        return (f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision}, "
+                f"{', '.join(self.providers)})")
 
     def _positions(self, rows: int, cols: int) -> np.ndarray:
         with self._lock:
@@ -168,20 +164,28 @@ _MODELS_LOCK = threading.Lock()
 
 
 def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None, precision: str | None = None,
-         max_side: int | None = None) -> Model:
-    """Load a bundle folder (the default bundle when None) once per process and return the shared model.
+         max_side: int | None = None, providers: str | Sequence[str] | None = None) -> Model:
+    """Load a bundle once per process and return the shared model.
 
+    `bundle` is a folder, ``hf://owner/name[@revision]`` (a bundle published on the Hugging Face Hub,
+    fetched into its cache and checked against the manifest's sha256 once), or None for the default
+    bundle (``$UAD_LITE_BUNDLE``, which may also be an ``hf://`` address).
     `precision` is ``fp32`` (default; matches the torch model to 1e-4) or ``int8`` (the bundle's
     quantized backbone: faster, slightly different maps); ``$UAD_LITE_PRECISION`` sets the default.
     `max_side` overrides the bundle's cap on the image's longest side (pixels after upsampling), trading
-    speed for detail.
+    speed for detail. `providers` names onnxruntime execution providers (``"cuda"``, ``["coreml"]``,
+    onnxruntime's own names; default ``$UAD_LITE_PROVIDERS``, else the CPU), the CPU always the fallback.
     """
-    opened = Bundle.open(bundle)
+    from .hub import open_bundle
+
+    opened = open_bundle(bundle)
     precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
-    key = (str(opened.path.resolve()), num_threads, precision, max_side)
+    resolved = tuple(resolve_providers(providers))
+    key = (str(opened.path.resolve()), num_threads, precision, max_side, resolved)
     with _MODELS_LOCK:
         if key not in _MODELS:
-            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side)
+            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side,
+                                 providers=resolved)
         return _MODELS[key]
 
 
@@ -195,6 +199,7 @@ class Affordance:
 
     def __init__(self, image: ImageLike, model: Model | None = None):
         self.model = model or load()
+        self.model._load_text_encoder()  # a query follows: the first one's text encoder loads meanwhile
         self.features = self.model.features(image)
 
     @property
