@@ -21,13 +21,21 @@ def test_shipped_head_folder_is_complete_and_documented():
         assert needed in card
 
 
+def test_model_card_has_hugging_face_front_matter():
+    from huggingface_hub import ModelCard
+
+    card = ModelCard.load(DEFAULT_CHECKPOINT / "MODEL_CARD.md")
+    assert card.data.license == "mit" and card.data.library_name == "uad-lite"
+    assert "affordance" in card.data.tags and card.text.lstrip().startswith("# Model card")
+
+
 @pytest.mark.slow
 def test_default_bundle_builds_with_parity_and_follows_the_instruction(tmp_path):
     import uad_lite
     from uad_lite.assets import COFFEE
     from uad_lite.export.bundle import build_bundle
 
-    bundle = build_bundle(DEFAULT_CHECKPOINT, tmp_path / "bundle", int8=False, log=lambda *_: None)
+    bundle = build_bundle(DEFAULT_CHECKPOINT, tmp_path / "bundle", int8=False)
     manifest = json.loads((bundle.path / "manifest.json").read_text())
     assert manifest["parity"]["max_abs_map"] <= 1e-4
     a = uad_lite.load(bundle.path).affordance(COFFEE)
