@@ -98,15 +98,6 @@ def export_text_encoder(encoder: SentenceEncoder, path: Path, tokenizer_path: Pa
     return path, tokenizer_path
 
 
-def quantize_backbone(src: Path, dst: Path) -> Path:
-    """int8 dynamic quantization of the backbone's matrix products (per-channel weights, activations
-    quantized at run time): about 1.8x faster on CPUs with VNNI/AMX, a small deviation from fp32."""
-    from onnxruntime.quantization import QuantType, quantize_dynamic
-
-    quantize_dynamic(str(src), str(dst), weight_type=QuantType.QInt8, per_channel=True, op_types_to_quantize=["MatMul"])
-    return dst
-
-
 def save_position_table(backbone: DinoBackbone, path: Path) -> Path:
     np.save(path, backbone.position_table())
     return path

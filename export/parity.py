@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from uad_lite.bundle import Bundle
 from uad_lite.image import load_image
-from uad_lite.nn.model import TorchAffordanceModel
 from uad_lite.runtime import Model
 
-PARITY_INSTRUCTIONS = (
-    "handle of the cup -- region to grasp and lift",
-    "rim of the cup -- region to drink from",
-    "head of the cat -- region to pet",
-)
+from .builder import PARITY_INSTRUCTIONS
+
+if TYPE_CHECKING:
+    from uad_lite.nn.model import TorchAffordanceModel
 
 
 def check_parity(model: TorchAffordanceModel, bundle: Bundle, images, instructions=PARITY_INSTRUCTIONS) -> dict:

@@ -15,4 +15,4 @@ def tiny_bundle(tiny_torch_model, tmp_path_factory):
     from uad_lite.export.bundle import export_bundle
 
     out = tmp_path_factory.mktemp("bundles") / "tiny"
-    return export_bundle(tiny_torch_model, out, meta={"summary": "random test weights"}, name="tiny", log=lambda *_: None)
+    return export_bundle(tiny_torch_model, out, meta={"summary": "random test weights"}, name="tiny")

@@ -98,9 +98,9 @@ def test_export_refuses_to_overwrite_and_replaces_atomically(tiny_torch_model, t
     out = tmp_path / "b"
     shutil.copytree(tiny_bundle.path, out)
     with pytest.raises(ExportError, match="exists"):
-        export_bundle(tiny_torch_model, out, log=lambda *_: None)
+        export_bundle(tiny_torch_model, out)
     before = json.loads((out / "manifest.json").read_text())["created"]
-    export_bundle(tiny_torch_model, out, force=True, meta={"summary": "again"}, log=lambda *_: None)
+    export_bundle(tiny_torch_model, out, force=True, meta={"summary": "again"})
     after = Bundle.open(out)
     after.verify()
     assert after.manifest["head"]["provenance"] == {"summary": "again"} and after.manifest["created"] >= before
@@ -111,5 +111,5 @@ def test_export_rejects_a_bundle_that_does_not_match(tiny_torch_model, tmp_path)
     from uad_lite.export.bundle import ExportError, export_bundle
 
     with pytest.raises(ExportError, match="differ from the torch model"):
-        export_bundle(tiny_torch_model, tmp_path / "b", tolerance=0.0, parity_images=EXAMPLES[:1], log=lambda *_: None)
+        export_bundle(tiny_torch_model, tmp_path / "b", tolerance=0.0, parity_images=EXAMPLES[:1])
     assert list(tmp_path.iterdir()) == []
