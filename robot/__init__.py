@@ -6,6 +6,10 @@
 >>> for action in env.task.expert(env):
 ...     obs, reward, terminated, truncated, info = env.step(action)
 
+Importing this package registers the Gymnasium ids ``uad_lite/Pour-v0``, ``uad_lite/Open-v0`` and
+``uad_lite/Insert-v0`` (normalised [-1, 1] actions; keyword arguments of `gymnasium.make` go to the
+environment, e.g. ``setting="pose"``, ``camera_size=None``).
+
 Needs the ``robot`` extra (mujoco, placo, pybullet, gymnasium, scipy).
 """
 
@@ -26,5 +30,19 @@ def make(task: str, setting: str = "train", **kwargs):
 
     return PandaTaskEnv(task, setting, **kwargs)
 
+
+def _register_gymnasium_ids() -> None:
+    try:
+        import gymnasium
+    except ImportError:  # without the robot extra there is nothing to register
+        return
+    for task in TASKS:
+        env_id = f"uad_lite/{task.capitalize()}-v0"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="uad_lite.robot.env:PandaTaskEnv",
+                               kwargs={"task": task, "normalized_actions": True})
+
+
+_register_gymnasium_ids()
 
 __all__ = ["SETTINGS", "TASKS", "make"]

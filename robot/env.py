@@ -2,7 +2,10 @@
 
 Action: ``[x, y, z, rx, ry, rz, gripper]``, the TCP target position (m, world frame), its orientation as a
 rotation vector (rad) and the gripper command (>= 0.5 closes). Each `step` executes one keyframe through
-`KeyframeController` and lets the objects come to rest.
+`KeyframeController` and lets the objects come to rest. With ``normalized_actions=True`` (the registered
+Gymnasium ids ``uad_lite/Pour-v0``, ``uad_lite/Open-v0``, ``uad_lite/Insert-v0``) the action space is
+[-1, 1]^7, mapped linearly onto the workspace, [-pi, pi] and the gripper's [0, 1]; `normalize_action`
+converts a world action (an expert's) into it.
 
 Observation (a dict): ``proprio`` = TCP position, TCP quaternion (w, x, y, z), finger opening (m), gripper
 command; ``step`` = index of the current keyframe step; ``instruction`` = that step's language instruction;
@@ -32,6 +35,7 @@ from .tasks import get_task
 from .tasks.base import Step
 
 OVERVIEW = cam.CameraSpec("overview", eye=(1.45, -1.0, 0.95), target=(0.4, 0.0, 0.15), fovy=45)
+REACH_M = 1.5  # bound on the TCP's coordinates: the Panda reaches about 1.1 m from its base at the origin
 _CHARSET = string.ascii_letters + string.digits + " '-,."
 
 
@@ -42,7 +46,7 @@ class PandaTaskEnv(gym.Env):
 
     def __init__(self, task: str = "pour", setting: str = "train", camera_size: tuple[int, int] | None = (224, 224),
                  part_masks: bool = False, robot_masks: bool = False, render_mode: str | None = None,
-                 render_size: tuple[int, int] = (240, 320)):
+                 render_size: tuple[int, int] = (240, 320), normalized_actions: bool = False):
         import mujoco
 
         self._mj = mujoco
@@ -84,17 +88,26 @@ class PandaTaskEnv(gym.Env):
         self._part_geoms = {}
         robot_root = self.body_id("panda_link0")
         self._robot_geoms = np.flatnonzero(self.model.body_rootid[self.model.geom_bodyid] == robot_root)
-        self.action_space = spaces.Box(
+        self.world_action_space = spaces.Box(
             low=np.array([*self.task.workspace.low, -np.pi, -np.pi, -np.pi, 0.0], dtype=np.float32),
             high=np.array([*self.task.workspace.high, np.pi, np.pi, np.pi, 1.0], dtype=np.float32))
-        obs = {"proprio": spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float32),
+        self.normalized_actions = normalized_actions
+        self.action_space = (spaces.Box(-1.0, 1.0, shape=(7,), dtype=np.float32) if normalized_actions
+                             else self.world_action_space)
+        # Finite bounds: the TCP within the arm's reach of its base, finger opening within its joint range
+        # (soft limits: a little slack), depth within the far plane, points within it around the cameras.
+        far = float(self.model.vis.map.zfar * self.model.stat.extent)
+        span = 2 * far + max(float(np.abs(c.eye).max()) for c in self.task.cameras)
+        proprio_high = np.array([REACH_M] * 3 + [1.0] * 4 + [0.1, 1.0], dtype=np.float32)
+        proprio_low = np.array([-REACH_M] * 3 + [-1.0] * 4 + [-0.01, 0.0], dtype=np.float32)
+        obs = {"proprio": spaces.Box(proprio_low, proprio_high, dtype=np.float32),
                "step": spaces.Discrete(self.task.max_keyframes + 1),
                "instruction": spaces.Text(max_length=96, charset=_CHARSET)}
         if camera_size is not None:
             h, w = camera_size
             per = {"rgb": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
-                   "depth": spaces.Box(0, np.inf, shape=(h, w), dtype=np.float32),
-                   "xyz": spaces.Box(-np.inf, np.inf, shape=(h, w, 3), dtype=np.float32)}
+                   "depth": spaces.Box(0, far, shape=(h, w), dtype=np.float32),
+                   "xyz": spaces.Box(-span, span, shape=(h, w, 3), dtype=np.float32)}
             if part_masks:
                 per["part_mask"] = spaces.MultiBinary((h, w))
             if robot_masks:
@@ -193,10 +206,18 @@ class PandaTaskEnv(gym.Env):
         self.step_index = 0
         return self._observation(), self._info()
 
+    def normalize_action(self, action) -> np.ndarray:
+        """A world action ``[x, y, z, rx, ry, rz, gripper]`` in the normalised [-1, 1]^7 action space."""
+        low, high = self.world_action_space.low, self.world_action_space.high
+        return (2 * (np.asarray(action, np.float64) - low) / (high - low) - 1).astype(np.float32)
+
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (7,) or not np.all(np.isfinite(a)):
             raise errors.ConfigError(f"an action is 7 finite numbers [x, y, z, rx, ry, rz, gripper], got {action!r}")
+        if self.normalized_actions:
+            low, high = self.world_action_space.low, self.world_action_space.high
+            a = low + (np.clip(a, -1.0, 1.0) + 1) / 2 * (high - low)
         target, close = geometry.action_to_pose(a)
         report = self.last_keyframe = self.controller.execute(target, close)
         self._settle_objects()

@@ -111,8 +111,31 @@ def test_bad_action_and_names_raise_typed_errors(pour_env):
         make("open", "instruction")
 
 
-def test_gymnasium_checker_passes():
+@pytest.mark.parametrize("task", ["pour", "open", "insert"])
+def test_registered_gymnasium_ids_pass_the_checker(task):
+    import warnings
+
+    import gymnasium
     from gymnasium.utils.env_checker import check_env
 
-    env = make("open", "train", camera_size=(16, 16))
-    check_env(env, skip_render_check=True)
+    env = gymnasium.make(f"uad_lite/{task.capitalize()}-v0", camera_size=(24, 32), render_mode="rgb_array")
+    assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, shape=(7,), dtype=np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # every complaint of the checker is a warning: none may be raised
+        check_env(env.unwrapped)
+    env.close()
+
+
+def test_normalised_actions_carry_out_the_expert():
+    import gymnasium
+
+    env = gymnasium.make("uad_lite/Pour-v0", camera_size=None)
+    raw = env.unwrapped
+    env.reset(seed=0)
+    for action in raw.task.expert(raw):
+        normalized = raw.normalize_action(action)
+        assert env.action_space.contains(normalized)
+        _, reward, terminated, truncated, info = env.step(normalized)
+        if terminated or truncated:
+            break
+    assert terminated and reward == 1.0 and info["success"]
