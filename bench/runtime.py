@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -26,6 +27,11 @@ import tempfile
 import time
 from pathlib import Path
 
+START_KINDS = {
+    "first": "first (no saved optimised graphs yet, every file hashed: a new bundle or onnxruntime)",
+    "later": "later (saved optimised graphs, hashes remembered)",
+    "rehashed": "later, hashes forgotten (saved graphs, every file read and hashed again)",
+}
 INSTRUCTIONS = [
     "handle of the cup -- region to grasp and lift", "rim of the cup -- region to drink from",
     "inside of the cup -- region that holds the coffee", "saucer -- region to place the cup on",
@@ -119,20 +125,24 @@ def start_part(bundle: str | None, threads: int, repeats: int) -> dict:
 
 
 def starts(bundle: str | None, threads: int, repeats: int, runs: int) -> dict:
-    """Fresh processes: `runs` first starts (each with an empty session cache) and `runs` later starts."""
-    bundle = str(Path(bundle).resolve()) if bundle else str(__import__("uad_lite").load().bundle.path)
-    results = {"first": [], "later": []}
+    """Fresh processes, `runs` of each kind, each series in an empty ``$UAD_LITE_HOME``: the first start
+    (no saved optimised graphs, every file hashed), later starts (saved graphs, the files' hashes
+    remembered), and a later start whose remembered hashes were removed (the files read and hashed again:
+    the cost of verification in a start)."""
+    from uad_lite.bundle import default_bundle_path
+
+    bundle = str(Path(bundle).resolve() if bundle else default_bundle_path())
+    results = {kind: [] for kind in START_KINDS}
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as home:
             env = {**os.environ, "UAD_LITE_HOME": home}
             cmd = [sys.executable, __file__, "--part", "start", "--bundle", bundle, "--threads", str(threads),
                    "--repeats", str(repeats)]
-            for kind in ("first", "later"):
-                t0 = time.perf_counter()
+            for kind in START_KINDS:
+                if kind == "rehashed":
+                    shutil.rmtree(Path(home) / "verified")
                 done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
-                row = json.loads(done.stdout.strip().splitlines()[-1])
-                row["process_ms"] = (time.perf_counter() - t0) * 1000
-                results[kind].append(row)
+                results[kind].append(json.loads(done.stdout.strip().splitlines()[-1]))
     return {kind: {k: statistics.median(r[k] for r in rows) for k in rows[0]} for kind, rows in results.items()}
 
 
@@ -207,8 +217,7 @@ def main() -> None:
     print("| start | import | load | first map | import + load + first map | warm pass | overhead "
           "(start - warm pass) | overhead / warm pass | CPU time: start, warm pass, overhead / warm pass |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for kind, label in (("first", "first (no saved optimised graphs yet: a pulled bundle, a new onnxruntime)"),
-                        ("later", "later (saved optimised graphs)")):
+    for kind, label in START_KINDS.items():
         r = st[kind]
         overhead = r["start_ms"] - r["warm_pass_ms"]
         cpu_ratio = (r["start_cpu_ms"] - r["warm_pass_cpu_ms"]) / r["warm_pass_cpu_ms"]

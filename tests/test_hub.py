@@ -151,7 +151,7 @@ def test_hf_bundle_pulled_loaded_and_used_offline(tiny_bundle, tmp_path):
                                               "/owner/tiny/resolve/main/manifest.json"}
     snapshot = loaded.stdout.splitlines()[0]
     assert snapshot.endswith(f"models--owner--tiny/snapshots/{COMMIT}")  # used from Hugging Face's cache
-    assert len(list((tmp_path / "home" / "verified").iterdir())) == 1  # hashed once
+    assert len(list((tmp_path / "home" / "verified").iterdir())) == 6  # each file the model loads, hashed once
     offline = _run([COFFEE], _hub_env(tmp_path, offline=True), LOAD)
     assert offline.returncode == 0, offline.stderr
     assert offline.stdout.splitlines()[:2] == loaded.stdout.splitlines()[:2]

@@ -1,6 +1,9 @@
-"""onnxruntime sessions: execution providers by name, saved optimised graphs, the lazily made text session."""
+"""onnxruntime sessions: execution providers by name, saved optimised graphs, remembered hashes, the lazily
+made text session."""
 
 import logging
+import os
+import shutil
 
 import numpy as np
 import onnxruntime as ort
@@ -8,7 +11,8 @@ import pytest
 
 from test_cli import assert_one_line_error, run
 from uad_lite.assets import COFFEE
-from uad_lite.errors import ConfigError
+from uad_lite.bundle import Bundle
+from uad_lite.errors import BundleVerificationError, ConfigError
 from uad_lite.runtime import Model
 from uad_lite.sessions import CPU, PROVIDERS, create_session, resolve_providers
 
@@ -62,6 +66,32 @@ def test_optimised_graphs_are_saved_once_and_reused(tiny_bundle, tmp_path, monke
     text = first.embed(TEXTS)
     np.testing.assert_array_equal(uncached.run(None, {"stem": stem, "text": text})[0],
                                   second._query.run(None, {"stem": stem, "text": text})[0])
+
+
+def test_a_later_start_hashes_no_unchanged_graph_and_catches_a_changed_one(tiny_bundle, tmp_path, monkeypatch):
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    shutil.copytree(tiny_bundle.path, tmp_path / "b")
+    bundle = Bundle.open(tmp_path / "b")
+    graphs = [n for n in bundle.manifest["files"] if n.endswith(".onnx") and "int8" not in n]
+    assert not any(bundle.is_verified(n) for n in graphs)
+    first = Model(bundle)
+    expected = first.maps(first.features(COFFEE), TEXTS)
+    assert all(bundle.is_verified(n) for n in graphs)
+    reads, read = [], Bundle.read
+    monkeypatch.setattr(Bundle, "read", lambda self, name: reads.append(name) or read(self, name))
+    later = Model(Bundle.open(tmp_path / "b"))
+    np.testing.assert_array_equal(later.maps(later.features(COFFEE), TEXTS), expected)
+    assert sorted(reads) == sorted([bundle.manifest["backbone"]["pos_embed"],
+                                    bundle.manifest["text_encoder"]["tokenizer"]])  # the graphs are not read
+    query = tmp_path / "b" / bundle.manifest["head"]["query"]
+    before = query.stat()
+    data = bytearray(query.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    query.write_bytes(bytes(data))
+    os.utime(query, ns=(before.st_atime_ns, before.st_mtime_ns))  # same size and modification time
+    assert not bundle.is_verified(query.name)
+    with pytest.raises(BundleVerificationError, match=f"{query.name} does not match its size and sha256"):
+        Model(Bundle.open(tmp_path / "b"))
 
 
 def test_a_damaged_saved_graph_is_replaced(tiny_bundle, tmp_path, monkeypatch, caplog):

@@ -5,7 +5,7 @@ is checked against the manifest's size and sha256 before the bundle is used:
 
 - ``hf://`` bundles are fetched with ``huggingface_hub`` into its cache (``$HF_HOME``, ``$HF_HUB_CACHE``;
   ``$HF_HUB_OFFLINE=1`` uses what is cached, ``$HF_TOKEN`` for private repositories) and used from there;
-  each snapshot is hashed once, then only its sizes are checked when it is opened again.
+  each file is hashed when it is first loaded, then again only if it changes (:meth:`Bundle.is_verified`).
 - URL bundles are downloaded into a folder (:func:`pull`; :func:`open_bundle` keeps them under
   ``$UAD_LITE_HOME/bundles/remote``) that appears only once every file matches.
 """
@@ -48,7 +48,7 @@ def open_bundle(spec: str | os.PathLike | None = None) -> Bundle:
     if spec is None and is_remote(os.environ.get("UAD_LITE_BUNDLE")):
         spec = os.environ["UAD_LITE_BUNDLE"]
     if isinstance(spec, str) and spec.startswith(HF_PREFIX):
-        return _verified_once(hf_snapshot(spec))
+        return hf_snapshot(spec)
     if isinstance(spec, str) and spec.startswith(URL_PREFIXES):
         folder = home() / "bundles" / "remote" / hashlib.sha256(spec.encode()).hexdigest()[:16]
         return Bundle.open(folder) if (folder / MANIFEST).is_file() else pull(spec, folder)
@@ -96,7 +96,7 @@ def hf_snapshot(spec: str) -> Bundle:
     for name in names:
         _check_name(name, spec)
         _hf_download(spec, repo, name, commit)
-    return Bundle.open(folder)
+    return Bundle.open(folder, links_within=folder.parent.parent)  # snapshots/COMMIT -> the repository's cache
 
 
 def _hf_download(spec: str, repo: str, filename: str, revision: str | None) -> str:
@@ -107,17 +107,6 @@ def _hf_download(spec: str, repo: str, filename: str, revision: str | None) -> s
     except Exception as e:  # network, HTTP, offline-and-not-cached, consistency errors of huggingface_hub
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise BundleError(f"cannot fetch {filename} of {spec} from the Hugging Face Hub: {first}") from None
-
-
-def _verified_once(bundle: Bundle) -> Bundle:
-    """Hash every file of a cached snapshot the first time it is used; later, sizes are enough."""
-    stamp = home() / "verified" / hashlib.sha256(str(bundle.path.resolve()).encode()).hexdigest()[:32]
-    manifest_sha = sha256_file(bundle.path / MANIFEST)
-    if not (stamp.is_file() and stamp.read_text() == manifest_sha):
-        bundle.verify()
-        stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(manifest_sha)
-    return bundle
 
 
 # -- plain HTTP(S) ------------------------------------------------------------------------------------------------

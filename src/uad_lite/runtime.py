@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import os
 import threading
 from collections import OrderedDict
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Sequence, overload
 
 import numpy as np
@@ -15,27 +15,86 @@ from PIL import Image
 
 from . import posembed
 from .bundle import Bundle
-from .errors import ConfigError
-from .image import ImageLike, load_image
+from .errors import BundleError, ConfigError
+from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
 from .preprocess import Preprocess
-from .sessions import create_session, default_num_threads, resolve_providers
+from .sessions import (THREADS_PER_CPU, available_cpus, check_num_threads, default_num_threads,  # noqa: F401
+                       resolve_providers, session_of_bundle_file)
 from .text import TextEncoder, check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096
+TEXT_BATCH = 64             # instructions encoded per text encoder call (bounds its memory)
+POSITION_CACHE_SIZE = 64    # position tables kept, one per patch grid
 PRECISIONS = ("fp32", "int8")
 # Makes text encoders in the background: onnxruntime releases the GIL while it loads a graph.
 _LOADER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uad-lite-loader")
+# The inputs each graph of a bundle takes: a graph in the wrong role is refused when the bundle loads.
+GRAPH_INPUTS = {"backbone": ("pixel_values", "pos_embed"), "stem": ("features",), "query": ("stem", "text"),
+                "text": ("input_ids", "attention_mask")}
+
+
+class LRU:
+    """A thread-safe dict of at most `size` entries that forgets the least recently used first."""
+
+    def __init__(self, size: int):
+        self.size, self._items, self._lock = size, OrderedDict(), threading.Lock()
+
+    def get(self, key):
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+            return self._items.get(key)
+
+    def put(self, key, value) -> None:
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+    def __len__(self) -> int:
+        return len(self._items)
 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (np.tanh(0.5 * x) + 1.0)  # overflow-free form of 1 / (1 + exp(-x))
 
 
-def upsample_bilinear(grid: np.ndarray, height: int, width: int) -> np.ndarray:
-    """Bilinear resize of a float map to (height, width), like torch's ``align_corners=False``."""
-    resized = Image.fromarray(np.ascontiguousarray(grid, np.float32), mode="F").resize((width, height), Image.BILINEAR)
-    return np.asarray(resized, np.float32)
+def upsample_bilinear(grid: np.ndarray, height: int, width: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear resize of a float map to (height, width), like torch's ``align_corners=False``.
+
+    Enlarging, the usual case, is written into `out` (a new float32 array if None) a band of rows at a time,
+    so a huge output needs no temporary of its size; shrinking is Pillow's (antialiased) bilinear filter.
+    """
+    grid = np.asarray(grid, np.float32)
+    if height < grid.shape[0] or width < grid.shape[1]:
+        shrunk = Image.fromarray(np.ascontiguousarray(grid), mode="F").resize((width, height), Image.BILINEAR)
+        if out is None:
+            return np.asarray(shrunk, np.float32)
+        out[...] = np.asarray(shrunk, np.float32)
+        return out
+    out = np.empty((height, width), np.float32) if out is None else out
+    x0, x1, wx = _taps(grid.shape[1], width)
+    wide = grid[:, x0] * (1.0 - wx) + grid[:, x1] * wx      # rows x width: small
+    y0, y1, wy = _taps(grid.shape[0], height)
+    rows = max(1, BAND_PIXELS // width)
+    for top in range(0, height, rows):
+        band = slice(top, top + rows)
+        w = wy[band, None]
+        np.add(wide[y0[band]] * (1.0 - w), wide[y1[band]] * w, out=out[band])
+    return out
+
+
+def _taps(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Source indices and weight of linear interpolation from n_in to n_out samples (half-pixel centres)."""
+    src = np.clip((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0, n_in - 1)
+    lo = np.floor(src).astype(np.intp)
+    return lo, np.minimum(lo + 1, n_in - 1), (src - lo).astype(np.float32)
 
 
 @dataclass
@@ -61,7 +120,7 @@ class Model:
                  max_side: int | None = None, providers: str | Sequence[str] | None = None):
         self.bundle = bundle
         manifest = bundle.manifest
-        self.num_threads = num_threads or default_num_threads()
+        self.num_threads = default_num_threads() if num_threads is None else check_num_threads(num_threads)
         self.precision = precision
         self.providers = resolve_providers(providers)
         self.preprocess = Preprocess.from_dict(manifest["preprocess"])
@@ -72,20 +131,25 @@ class Model:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if precision == "int8" and "int8_file" not in backbone:
             raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
-        self._backbone = self._session(bundle.file(backbone["int8_file" if precision == "int8" else "file"]))
-        self._pos_table = np.load(bundle.file(backbone["pos_embed"]))
+        self._backbone = self._session("backbone", backbone["int8_file" if precision == "int8" else "file"])
+        self._pos_table = _position_table(bundle, backbone["pos_embed"])
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
-        self._stem = self._session(bundle.file(head["stem"]))
-        self._query = self._session(bundle.file(head["query"]))
+        self._stem = self._session("stem", head["stem"])
+        self._query = self._session("query", head["query"])
         self._text_encoder: Future | None = None  # made when first needed, see `text_encoder`
-        self._pos_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._text_cache: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._pos_cache = LRU(POSITION_CACHE_SIZE)
+        self._text_cache = LRU(TEXT_CACHE_SIZE)
         self._lock = threading.Lock()
 
-    def _session(self, path: Path):
-        return create_session(path, num_threads=self.num_threads, providers=self.providers,
-                              sha256=self.bundle.manifest["files"][path.name]["sha256"])
+    def _session(self, role: str, name: str):
+        """A session of the bundle's graph `name`, refused unless it takes the inputs of its `role`."""
+        graph = session_of_bundle_file(self.bundle, name, num_threads=self.num_threads, providers=self.providers)
+        inputs = sorted(i.name for i in graph.get_inputs())
+        if inputs != sorted(GRAPH_INPUTS[role]):
+            raise BundleError(f"bundle {self.bundle.path}: {name} takes inputs {inputs}, the {role} graph takes "
+                              f"{sorted(GRAPH_INPUTS[role])} (does the manifest name the right file?)")
+        return graph
 
     @property
     def text_encoder(self) -> TextEncoder:
@@ -96,7 +160,8 @@ class Model:
         """Start making the text encoder in the background (once), so that it loads while the backbone runs."""
         with self._lock:
             if self._text_encoder is None:
-                self._text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle, self._session)
+                self._text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle,
+                                                     lambda name: self._session("text", name))
             return self._text_encoder
 
     def __repr__(self) -> str:
@@ -104,12 +169,10 @@ class Model:
                 f"{', '.join(self.providers)})")
 
     def _positions(self, rows: int, cols: int) -> np.ndarray:
-        with self._lock:
-            pos = self._pos_cache.get((rows, cols))
+        pos = self._pos_cache.get((rows, cols))
         if pos is None:
             pos = np.ascontiguousarray(posembed.interpolate(self._pos_table, rows, cols, self._pos_mode), np.float32)
-            with self._lock:
-                self._pos_cache[(rows, cols)] = pos
+            self._pos_cache.put((rows, cols), pos)
         return pos
 
     def features(self, image: ImageLike, preprocess: Preprocess | None = None) -> ImageFeatures:
@@ -127,19 +190,14 @@ class Model:
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
         """(N, D) embeddings of instructions, each string encoded once per process (LRU cache)."""
-        with self._lock:
-            missing = list(dict.fromkeys(t for t in texts if t not in self._text_cache))
-        if missing:
-            vectors = self.text_encoder.encode(missing)
-            with self._lock:
-                for text, vec in zip(missing, vectors):
-                    self._text_cache[text] = vec
-                while len(self._text_cache) > TEXT_CACHE_SIZE:
-                    self._text_cache.popitem(last=False)
-        with self._lock:
-            for t in texts:
-                self._text_cache.move_to_end(t)
-            return np.stack([self._text_cache[t] for t in texts])
+        found = {t: v for t in dict.fromkeys(texts) if (v := self._text_cache.get(t)) is not None}
+        missing = [t for t in dict.fromkeys(texts) if t not in found]
+        for i in range(0, len(missing), TEXT_BATCH):
+            batch = missing[i:i + TEXT_BATCH]
+            for text, vec in zip(batch, self.text_encoder.encode(batch)):
+                found[text] = vec
+                self._text_cache.put(text, vec)
+        return np.stack([found[t] for t in texts])
 
     def logits(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
         """(N, rows, cols) patch-level logits for N instruction embeddings."""
@@ -152,11 +210,26 @@ class Model:
 
     def maps_from_embeddings(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
         h, w = feats.image.shape[:2]
-        return np.stack([upsample_bilinear(sigmoid(g), h, w) for g in self.logits(feats, embeddings)])
+        logits = self.logits(feats, embeddings)
+        maps = np.empty((len(logits), h, w), np.float32)
+        for grid, out in zip(logits, maps):
+            upsample_bilinear(sigmoid(grid), h, w, out=out)
+        return maps
 
     def affordance(self, image: ImageLike) -> "Affordance":
         """Set an image (runs the backbone once) and return an object to query it."""
         return Affordance(image, model=self)
+
+
+def _position_table(bundle: Bundle, name: str) -> np.ndarray:
+    """The pretrained position table (1 x tokens x C float), read without pickle."""
+    try:
+        table = np.load(io.BytesIO(bundle.read(name)), allow_pickle=False)
+    except (ValueError, EOFError, OSError) as e:
+        raise BundleError(f"bundle {bundle.path}: {name} is not a numpy table: {e}") from None
+    if not isinstance(table, np.ndarray) or table.ndim != 3 or table.shape[0] != 1 or table.dtype.kind != "f":
+        raise BundleError(f"bundle {bundle.path}: {name} is not a 1 x tokens x channels position table")
+    return table
 
 
 _MODELS: dict[tuple, Model] = {}
@@ -178,6 +251,8 @@ def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None
     """
     from .hub import open_bundle
 
+    if num_threads is not None:
+        check_num_threads(num_threads)
     opened = open_bundle(bundle)
     precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
     resolved = tuple(resolve_providers(providers))

@@ -12,6 +12,7 @@ import hashlib
 import logging
 import os
 import platform
+from numbers import Integral
 from pathlib import Path
 from typing import Sequence
 
@@ -29,7 +30,23 @@ PROVIDERS = {
     "rocm": "ROCMExecutionProvider",
 }
 CPU = PROVIDERS["cpu"]
+THREADS_PER_CPU = 4  # the most threads a session may have, per CPU this process may run on
 ORT_ERROR = 3  # onnxruntime's log severity: errors only (its warnings would reach the user's terminal)
+
+
+def available_cpus() -> int:
+    """The number of CPUs this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def check_num_threads(n, name: str = "num_threads") -> int:
+    """`n` if it is an integer from 1 to four per CPU, else :class:`ConfigError` (`name` says which setting)."""
+    limit = THREADS_PER_CPU * available_cpus()
+    if not isinstance(n, Integral) or isinstance(n, bool):
+        raise ConfigError(f"{name} must be an integer, got {n!r}")
+    if not 1 <= n <= limit:
+        raise ConfigError(f"{name} must be between 1 and {limit} ({THREADS_PER_CPU} per CPU here), got {n}")
+    return int(n)
 
 
 def default_num_threads() -> int:
@@ -40,10 +57,8 @@ def default_num_threads() -> int:
             n = int(env)
         except ValueError:
             raise ConfigError(f"UAD_LITE_NUM_THREADS must be an integer, got {env!r}") from None
-        if n < 1:
-            raise ConfigError(f"UAD_LITE_NUM_THREADS must be at least 1, got {n}")
-        return n
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return check_num_threads(n, "UAD_LITE_NUM_THREADS")
+    return available_cpus()
 
 
 def resolve_providers(providers: str | Sequence[str] | None = None) -> list[str]:
@@ -90,15 +105,13 @@ def cache_folder() -> Path:
     return home() / "sessions"
 
 
-def _cache_key(path: Path, sha256: str | None) -> str:
-    """Names the optimised form of one graph for this onnxruntime and CPU (the optimised graph may use
-    kernels and layouts specific to both)."""
+def _cache_key(sha256: str) -> str:
+    """Names the optimised form of the graph of this sha256 for this onnxruntime and CPU (the optimised
+    graph may use kernels and layouts specific to both)."""
     import onnxruntime as ort
 
-    stat = path.stat()
-    source = sha256 or f"{path.resolve()}:{stat.st_size}:{stat.st_mtime_ns}"
     machine = f"{platform.machine()}:{_cpu_model()}:{ort.__version__}"
-    return hashlib.sha256(f"{source}|{machine}".encode()).hexdigest()[:32]
+    return hashlib.sha256(f"{sha256}|{machine}".encode()).hexdigest()[:32]
 
 
 def _cpu_model() -> str:
@@ -115,41 +128,78 @@ def _cpu_model() -> str:
     return " ".join(wanted.values()) or platform.processor()
 
 
-def create_session(path: str | os.PathLike, *, num_threads: int | None = None,
+def saved_session(sha256: str, *, num_threads: int | None = None, providers: Sequence[str] | None = None):
+    """The session of the saved optimised form of the graph of this sha256 (CPU only), or None."""
+    import onnxruntime as ort
+
+    if list(providers or [CPU]) != [CPU]:
+        return None
+    saved = cache_folder() / f"{_cache_key(sha256)}.onnx"
+    if not saved.is_file():
+        return None
+    options = session_options(num_threads)
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+    try:
+        return ort.InferenceSession(str(saved), options, providers=[CPU])
+    except Exception as e:  # onnxruntime raises its own exception types for a damaged file
+        log.warning("ignoring the damaged optimised graph %s (%s)", saved, e)
+        saved.unlink(missing_ok=True)
+        return None
+
+
+def create_session(graph: str | os.PathLike | bytes, *, num_threads: int | None = None,
                    providers: Sequence[str] | None = None, sha256: str | None = None, cache: bool = True):
-    """An ``onnxruntime.InferenceSession`` of the graph at `path`.
+    """An ``onnxruntime.InferenceSession`` of `graph` (a path, or the graph's bytes).
 
     `providers` are onnxruntime names as :func:`resolve_providers` returns them (default: the CPU).
     With `cache`, CPU-only sessions load the graph's saved optimised form, writing it first if it is not
-    there yet; `sha256` (the bundle manifest's) identifies the graph, else its path, size and mtime do.
+    there yet; `sha256` (the bundle manifest's, else computed) names the graph.
     """
     import onnxruntime as ort
 
-    path = Path(path)
     providers = list(providers or [CPU])
-    options = session_options(num_threads)
+    source = graph if isinstance(graph, bytes) else str(graph)
     if not cache or providers != [CPU]:
-        return ort.InferenceSession(str(path), options, providers=providers)
-    saved = cache_folder() / f"{_cache_key(path, sha256)}.onnx"
-    if saved.is_file():
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
-        try:
-            return ort.InferenceSession(str(saved), options, providers=providers)
-        except Exception as e:  # onnxruntime raises its own exception types for a damaged file
-            log.warning("ignoring the damaged optimised graph %s (%s)", saved, e)
-            saved.unlink(missing_ok=True)
-            options = session_options(num_threads)
+        return ort.InferenceSession(source, session_options(num_threads), providers=providers)
+    if sha256 is None:
+        sha256 = hashlib.sha256(graph if isinstance(graph, bytes) else Path(graph).read_bytes()).hexdigest()
+    found = saved_session(sha256, num_threads=num_threads)
+    if found is not None:
+        return found
+    options = session_options(num_threads)
+    saved = cache_folder() / f"{_cache_key(sha256)}.onnx"
     try:
         saved.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         log.debug("no session cache (%s)", e)
-        return ort.InferenceSession(str(path), options, providers=providers)
+        return ort.InferenceSession(source, options, providers=providers)
     partial = saved.with_name(f".{saved.stem}.{os.getpid()}.onnx")
     options.optimized_model_filepath = str(partial)
-    session = ort.InferenceSession(str(path), options, providers=providers)
+    session = ort.InferenceSession(source, options, providers=providers)
     try:
         partial.replace(saved)
     except OSError as e:
-        log.debug("could not save the optimised graph of %s (%s)", path, e)
+        log.debug("could not save the optimised graph (%s)", e)
         partial.unlink(missing_ok=True)
     return session
+
+
+def session_of_bundle_file(bundle, name: str, *, num_threads: int | None = None,
+                           providers: Sequence[str] | None = None):
+    """A session of the bundle's graph `name`, run only once its bytes matched the manifest's sha256.
+
+    A later process whose file is unchanged since it was hashed (:meth:`Bundle.is_verified`) loads the
+    saved optimised graph without reading or hashing the file again.
+    """
+    from .errors import BundleError
+
+    sha256 = bundle.manifest["files"][name]["sha256"]
+    if bundle.is_verified(name):
+        found = saved_session(sha256, num_threads=num_threads, providers=providers)
+        if found is not None:
+            return found
+    data = bundle.read(name)
+    try:
+        return create_session(data, num_threads=num_threads, providers=providers, sha256=sha256)
+    except Exception as e:  # onnxruntime raises its own classes (InvalidProtobuf, Fail, ...), all bare
+        raise BundleError(f"bundle {bundle.path}: {name} is not a graph onnxruntime can load: {e}") from None
