@@ -80,6 +80,21 @@ def test_missing_bundles(tmp_path, monkeypatch):
         Bundle.open()
 
 
+def test_the_default_bundle_lives_in_the_xdg_cache_and_its_absence_says_how_to_get_it(tmp_path, monkeypatch):
+    from uad_lite.bundle import default_bundle_path, home
+
+    for name in ("UAD_LITE_HOME", "UAD_LITE_BUNDLE"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert home() == tmp_path / "xdg" / "uad-lite"
+    assert default_bundle_path() == tmp_path / "xdg" / "uad-lite" / "bundles" / "uad-dinov2s-minilm"
+    with pytest.raises(BundleError) as e:
+        Bundle.open()
+    message = str(e.value)
+    assert "\n" not in message and str(tmp_path / "xdg") in message
+    assert "`uad-lite bundle build` (no torch needed)" in message and "`uad-lite bundle pull hf://" in message
+
+
 def test_bundle_maps_match_torch_on_real_images(tiny_bundle, tiny_torch_model):
     """Parity, end to end through the public API: ONNX runtime maps vs the torch model's predict."""
     import uad_lite
