@@ -241,4 +241,4 @@ def test_damaged_files_with_a_matching_manifest_are_bundle_errors(bundle_copy, d
     damage(bundle_copy)
     rehash(bundle_copy)
     with pytest.raises(BundleError, match=message):
-        Model(Bundle.open(bundle_copy))
+        Model(Bundle.open(bundle_copy)).text_encoder  # made on first use

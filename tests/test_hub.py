@@ -177,7 +177,8 @@ def test_damaged_hf_downloads_are_refused(tiny_bundle, tmp_path, damage, message
             assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
             assert message in done.stderr
             query = _run(["query", COFFEE, "x", "--bundle", "hf://owner/tiny"], env)
-            assert query.returncode == 2 and message in query.stderr, query.stderr
+            at_load = "backbone.onnx does not match its size and sha256" if damage == "altered" else message
+            assert query.returncode == 2 and at_load in query.stderr, query.stderr  # hashed as it is read
     assert not (tmp_path / "pulled").exists()
 
 
