@@ -172,7 +172,7 @@ def test_default_model_comes_from_the_environment(tiny_bundle, monkeypatch):
 
 
 def test_thread_setting(monkeypatch):
-    from uad_lite.runtime import default_num_threads
+    from uad_lite.sessions import default_num_threads
 
     monkeypatch.setenv("UAD_LITE_NUM_THREADS", "3")
     assert default_num_threads() == 3
@@ -184,7 +184,7 @@ def test_thread_setting(monkeypatch):
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True, 100_000])
 def test_thread_counts_are_integers_from_one_to_four_per_cpu(tiny_bundle, bad):
-    from uad_lite.runtime import THREADS_PER_CPU, available_cpus
+    from uad_lite.sessions import THREADS_PER_CPU, available_cpus
 
     with pytest.raises(ConfigError, match="num_threads must be"):
         uad_lite.load(tiny_bundle.path, num_threads=bad)

@@ -19,8 +19,7 @@ from .errors import BundleError, ConfigError
 from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
 from .preprocess import Preprocess
-from .sessions import (THREADS_PER_CPU, available_cpus, check_num_threads, default_num_threads,  # noqa: F401
-                       resolve_providers, session_of_bundle_file)
+from .sessions import check_num_threads, default_num_threads, resolve_providers, session_of_bundle_file
 from .text import TextEncoder, check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096

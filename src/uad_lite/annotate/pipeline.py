@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ConfigError, ProviderError, UADError
 from ..redact import public_options, redact
-from ..runtime import available_cpus, check_num_threads
+from ..sessions import available_cpus, check_num_threads
 from . import dataset as ds
 from .assets import Asset
 from .similarity import DEFAULT_SIMILARITY, affordance_scores, check_similarity
