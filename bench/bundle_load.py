@@ -4,8 +4,9 @@
 
 Times, as medians of `repeats` after a warm-up call (the page cache warm): opening the bundle (manifest checks,
 confinement, file sizes), reading and hashing the files a model loads (sha256 of every byte onnxruntime
-then parses), the whole load (`Model`: the above, the sessions, the tokenizer, the text encoder) as a first start and as a
-later one (saved optimised graphs, hashes remembered: see docs/runtime.md), the same sessions built
+then parses), the whole load (`Model`: the above, the sessions, the tokenizer, the text encoder) as a
+first start and as a later one (saved optimised graphs, hashes remembered: see docs/runtime.md), the
+same sessions built
 straight from the file paths without any check (the load before verification, as the baseline), and
 `bundle verify` (every file, the int8 backbone too).
 """
