@@ -15,7 +15,7 @@ def tiny_bundle(tiny_torch_model, tmp_path_factory):
     from uad_lite.export.bundle import export_bundle
 
     out = tmp_path_factory.mktemp("bundles") / "tiny"
-    return export_bundle(tiny_torch_model, out, meta={"summary": "random test weights"}, name="tiny", log=lambda *_: None)
+    return export_bundle(tiny_torch_model, out, meta={"summary": "random test weights"}, name="tiny")
 
 
 @pytest.fixture(scope="session")
@@ -25,4 +25,4 @@ def default_bundle(tmp_path_factory):
     from uad_lite.export.bundle import DEFAULT_CHECKPOINT, build_bundle
 
     out = tmp_path_factory.mktemp("bundles") / "default"
-    return build_bundle(DEFAULT_CHECKPOINT, out, int8=False, log=lambda *_: None)
+    return build_bundle(DEFAULT_CHECKPOINT, out, int8=False)

@@ -80,6 +80,21 @@ def test_missing_bundles(tmp_path, monkeypatch):
         Bundle.open()
 
 
+def test_the_default_bundle_lives_in_the_xdg_cache_and_its_absence_says_how_to_get_it(tmp_path, monkeypatch):
+    from uad_lite.bundle import default_bundle_path, home
+
+    for name in ("UAD_LITE_HOME", "UAD_LITE_BUNDLE"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert home() == tmp_path / "xdg" / "uad-lite"
+    assert default_bundle_path() == tmp_path / "xdg" / "uad-lite" / "bundles" / "uad-dinov2s-minilm"
+    with pytest.raises(BundleError) as e:
+        Bundle.open()
+    message = str(e.value)
+    assert "\n" not in message and str(tmp_path / "xdg") in message
+    assert "`uad-lite bundle build` (no torch needed)" in message and "`uad-lite bundle pull hf://" in message
+
+
 def test_bundle_maps_match_torch_on_real_images(tiny_bundle, tiny_torch_model):
     """Parity, end to end through the public API: ONNX runtime maps vs the torch model's predict."""
     import uad_lite
@@ -98,9 +113,9 @@ def test_export_refuses_to_overwrite_and_replaces_atomically(tiny_torch_model, t
     out = tmp_path / "b"
     shutil.copytree(tiny_bundle.path, out)
     with pytest.raises(ExportError, match="exists"):
-        export_bundle(tiny_torch_model, out, log=lambda *_: None)
+        export_bundle(tiny_torch_model, out)
     before = json.loads((out / "manifest.json").read_text())["created"]
-    export_bundle(tiny_torch_model, out, force=True, meta={"summary": "again"}, log=lambda *_: None)
+    export_bundle(tiny_torch_model, out, force=True, meta={"summary": "again"})
     after = Bundle.open(out)
     after.verify()
     assert after.manifest["head"]["provenance"] == {"summary": "again"} and after.manifest["created"] >= before
@@ -111,7 +126,7 @@ def test_export_rejects_a_bundle_that_does_not_match(tiny_torch_model, tmp_path)
     from uad_lite.export.bundle import ExportError, export_bundle
 
     with pytest.raises(ExportError, match="differ from the torch model"):
-        export_bundle(tiny_torch_model, tmp_path / "b", tolerance=0.0, parity_images=EXAMPLES[:1], log=lambda *_: None)
+        export_bundle(tiny_torch_model, tmp_path / "b", tolerance=0.0, parity_images=EXAMPLES[:1])
     assert list(tmp_path.iterdir()) == []
 
 
@@ -172,13 +187,14 @@ def test_a_flipped_byte_fails_at_load_not_with_a_wrong_map(bundle_copy):
     assert uad_lite.load(bundle_copy, precision="int8").precision == "int8"  # the files it loads are intact
 
 
-def test_only_the_files_a_model_loads_are_hashed_and_each_once(tiny_bundle, monkeypatch):
+def test_only_the_files_a_model_loads_are_hashed_and_each_once(tiny_bundle, monkeypatch, tmp_path):
     from uad_lite.runtime import Model
 
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path))  # a first start: no hashes remembered yet
     hashed = []
     read = Bundle.read
     monkeypatch.setattr(Bundle, "read", lambda self, name: hashed.append(name) or read(self, name))
-    Model(Bundle.open(tiny_bundle.path))
+    Model(Bundle.open(tiny_bundle.path)).text_encoder
     assert sorted(hashed) == ["backbone.onnx", "head_query.onnx", "head_stem.onnx", "pos_embed.npy",
                               "text_encoder.onnx", "tokenizer.json"]
 
@@ -225,4 +241,4 @@ def test_damaged_files_with_a_matching_manifest_are_bundle_errors(bundle_copy, d
     damage(bundle_copy)
     rehash(bundle_copy)
     with pytest.raises(BundleError, match=message):
-        Model(Bundle.open(bundle_copy))
+        Model(Bundle.open(bundle_copy)).text_encoder  # made on first use

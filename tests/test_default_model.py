@@ -21,6 +21,14 @@ def test_shipped_head_folder_is_complete_and_documented():
         assert needed in card
 
 
+def test_model_card_has_hugging_face_front_matter():
+    from huggingface_hub import ModelCard
+
+    card = ModelCard.load(DEFAULT_CHECKPOINT / "MODEL_CARD.md")
+    assert card.data.license == "mit" and card.data.library_name == "uad-lite"
+    assert "affordance" in card.data.tags and card.text.lstrip().startswith("# Model card")
+
+
 @pytest.mark.slow
 def test_default_bundle_builds_with_parity_and_follows_the_instruction(default_bundle):
     import uad_lite

@@ -1,16 +1,19 @@
 """Model bundles: a folder of ONNX graphs, a tokenizer and a manifest that the runtime loads.
 
 Where bundles live: ``$UAD_LITE_BUNDLE`` names the default bundle folder outright; otherwise it is
-``$UAD_LITE_HOME/bundles/<DEFAULT_BUNDLE>`` with ``$UAD_LITE_HOME`` defaulting to ``~/.cache/uad-lite``.
-``uad-lite bundle build`` writes it there; any other folder can be passed to :func:`uad_lite.load`.
+``$UAD_LITE_HOME/bundles/<DEFAULT_BUNDLE>`` with ``$UAD_LITE_HOME`` defaulting to
+``$XDG_CACHE_HOME/uad-lite`` (``~/.cache/uad-lite``). ``uad-lite bundle build`` or ``bundle pull`` writes it
+there; any other folder can be passed to :func:`uad_lite.load`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import re
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,8 +32,11 @@ TEXT_ENCODER_FILES = {"onnx": ("file", "tokenizer"), "openai": ()}
 
 
 def home() -> Path:
-    """Folder for uad-lite's caches and bundles (``$UAD_LITE_HOME``, default ``~/.cache/uad-lite``)."""
-    return Path(os.environ.get("UAD_LITE_HOME") or Path.home() / ".cache" / "uad-lite")
+    """Folder for uad-lite's caches and bundles: ``$UAD_LITE_HOME``, else ``$XDG_CACHE_HOME/uad-lite``,
+    else ``~/.cache/uad-lite``."""
+    if os.environ.get("UAD_LITE_HOME"):
+        return Path(os.environ["UAD_LITE_HOME"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uad-lite"
 
 
 def default_bundle_path() -> Path:
@@ -53,16 +59,19 @@ class Bundle:
 
     path: Path
     manifest: dict
+    links_within: Path | None = None  # where its symbolic links may point (default: the folder itself)
 
     @classmethod
-    def open(cls, path: str | os.PathLike | None = None) -> "Bundle":
+    def open(cls, path: str | os.PathLike | None = None, links_within: str | os.PathLike | None = None) -> "Bundle":
         """Open a bundle (the default one when `path` is None), checking the manifest's shape, that every
-        file it lists stays inside the folder, and their sizes.
+        file it lists stays inside the folder (or, for links, `links_within`: a Hugging Face snapshot's
+        files link to its repository's blobs), and their sizes.
 
         Each file the runtime loads is hashed as it is read (:meth:`read`); :meth:`verify` hashes them all.
         """
         folder = Path(path) if path is not None else default_bundle_path()
-        hint = "" if path is not None else " (build it with `uad-lite bundle build`, or set UAD_LITE_BUNDLE)"
+        hint = "" if path is not None else (": make it with `uad-lite bundle build` (no torch needed) or "
+                                            "`uad-lite bundle pull hf://OWNER/NAME`, or set UAD_LITE_BUNDLE")
         if not folder.is_dir():
             raise BundleError(f"no bundle at {folder}{hint}")
         manifest_path = folder / MANIFEST
@@ -80,7 +89,7 @@ class Bundle:
         if version != FORMAT_VERSION:
             raise BundleError(f"bundle format version {version} is not supported "
                               f"(this uad-lite reads version {FORMAT_VERSION}); rebuild the bundle")
-        bundle = cls(folder, manifest)
+        bundle = cls(folder, manifest, Path(links_within) if links_within is not None else None)
         bundle._check_manifest()
         problems = bundle._problems(hash_files=False)
         if problems:
@@ -97,17 +106,21 @@ class Bundle:
         if name in ("", ".", "..") or any(c in name for c in "/\\\0"):
             raise BundleError(f"bundle {self.path} names a file outside its folder: {name!r}")
         path = self.path / name
-        if path.resolve().parent != self.path.resolve():
+        target = path.resolve()
+        if target.parent != self.path.resolve() and not (
+                self.links_within is not None and target.is_relative_to(self.links_within.resolve())):
             raise BundleError(f"bundle {self.path}: {name} is a link to a file outside the bundle")
         return path
 
     def read(self, name: str) -> bytes:
         """The bytes of a listed file, once its size and sha256 match the manifest's.
 
-        The runtime loads every graph and table through here, so what it runs is what was hashed.
+        The runtime loads every graph and table through here, so what it runs is what was hashed. A match
+        is remembered (:meth:`is_verified`) against the file's identity as it was before the read.
         """
         path = self.file(name)
         try:
+            before = _identity(path)
             data = path.read_bytes()
         except OSError as e:
             raise BundleVerificationError(f"bundle {self.path}: cannot read {name}: {e.strerror}") from None
@@ -115,7 +128,23 @@ class Bundle:
         if len(data) != meta["bytes"] or hashlib.sha256(data).hexdigest() != meta["sha256"]:
             raise BundleVerificationError(f"bundle {self.path}: {name} does not match its size and sha256 in the "
                                           f"manifest (damaged or altered); rebuild the bundle")
+        with contextlib.suppress(OSError):  # a read-only cache only costs the next process a hash
+            stamp = _stamp_path(path)
+            stamp.parent.mkdir(parents=True, exist_ok=True)
+            partial = stamp.with_name(f".{stamp.name}.{os.getpid()}")
+            partial.write_text(f"{meta['sha256']} {before}")
+            partial.replace(stamp)
         return data
+
+    def is_verified(self, name: str) -> bool:
+        """Whether a listed file is unchanged since :meth:`read` found it matching the manifest's sha256:
+        the same device, inode, size, modification and change time (any write to the file, or a file put
+        in its place, changes its change time, which no user call can set back)."""
+        path = self.file(name)
+        try:
+            return _stamp_path(path).read_text() == f"{self.manifest['files'][name]['sha256']} {_identity(path)}"
+        except OSError:
+            return False
 
     def verify(self) -> None:
         """Check every file's size and sha256 against the manifest; raise on any mismatch."""
@@ -173,6 +202,38 @@ class Bundle:
     @property
     def name(self) -> str:
         return self.manifest.get("name", self.path.name)
+
+
+@contextlib.contextmanager
+def replace_folder(out: Path):
+    """Yield an empty folder beside `out` to fill; if the block succeeds it becomes `out` (replacing
+    what was there), else it is removed: a killed or failed write leaves no half folder."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        yield tmp
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _identity(path: Path) -> str:
+    st = path.stat()
+    return f"{st.st_dev}:{st.st_ino}:{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}"
+
+
+def _stamp_path(path: Path) -> Path:
+    """Where :meth:`Bundle.read` remembers that the file at `path` matched its manifest."""
+    return home() / "verified" / hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:32]
 
 
 def _is_count(value, least: int = 0) -> bool:

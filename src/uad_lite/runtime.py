@@ -6,8 +6,8 @@ import io
 import os
 import threading
 from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
-from numbers import Integral
 from typing import Sequence, overload
 
 import numpy as np
@@ -19,43 +19,18 @@ from .errors import BundleError, ConfigError
 from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
 from .preprocess import Preprocess
-from .text import check_instruction, check_instructions, text_encoder_from_manifest
+from .sessions import check_num_threads, default_num_threads, resolve_providers, session_of_bundle_file
+from .text import TextEncoder, check_instruction, check_instructions, text_encoder_from_manifest
 
 TEXT_CACHE_SIZE = 4096
 TEXT_BATCH = 64             # instructions encoded per text encoder call (bounds its memory)
 POSITION_CACHE_SIZE = 64    # position tables kept, one per patch grid
-THREADS_PER_CPU = 4         # the most threads a model may have, per CPU this process may run on
 PRECISIONS = ("fp32", "int8")
+# Makes text encoders in the background: onnxruntime releases the GIL while it loads a graph.
+_LOADER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uad-lite-loader")
 # The inputs each graph of a bundle takes: a graph in the wrong role is refused when the bundle loads.
 GRAPH_INPUTS = {"backbone": ("pixel_values", "pos_embed"), "stem": ("features",), "query": ("stem", "text"),
                 "text": ("input_ids", "attention_mask")}
-
-
-def available_cpus() -> int:
-    """The number of CPUs this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-def check_num_threads(n, name: str = "num_threads") -> int:
-    """`n` if it is an integer from 1 to four per CPU, else :class:`ConfigError` (`name` says which setting)."""
-    limit = THREADS_PER_CPU * available_cpus()
-    if not isinstance(n, Integral) or isinstance(n, bool):
-        raise ConfigError(f"{name} must be an integer, got {n!r}")
-    if not 1 <= n <= limit:
-        raise ConfigError(f"{name} must be between 1 and {limit} ({THREADS_PER_CPU} per CPU here), got {n}")
-    return int(n)
-
-
-def default_num_threads() -> int:
-    """``$UAD_LITE_NUM_THREADS``, else the number of CPUs this process may run on."""
-    env = os.environ.get("UAD_LITE_NUM_THREADS")
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            raise ConfigError(f"UAD_LITE_NUM_THREADS must be an integer, got {env!r}") from None
-        return check_num_threads(n, "UAD_LITE_NUM_THREADS")
-    return available_cpus()
 
 
 class LRU:
@@ -141,53 +116,56 @@ class Model:
     """
 
     def __init__(self, bundle: Bundle, num_threads: int | None = None, precision: str = "fp32",
-                 max_side: int | None = None):
-        import onnxruntime as ort
-
+                 max_side: int | None = None, providers: str | Sequence[str] | None = None):
         self.bundle = bundle
         manifest = bundle.manifest
         self.num_threads = default_num_threads() if num_threads is None else check_num_threads(num_threads)
         self.precision = precision
+        self.providers = resolve_providers(providers)
         self.preprocess = Preprocess.from_dict(manifest["preprocess"])
         if max_side is not None:
             self.preprocess = replace(self.preprocess, max_side=max_side)
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = self.num_threads
-        options.inter_op_num_threads = 1
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        # Sessions are called in turn (backbone, head, text): spinning threads would steal each other's cores.
-        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-
-        def session(role: str, name: str):
-            """A session on the bytes that were hashed, refused unless it takes the inputs of its role."""
-            data = bundle.read(name)
-            try:
-                graph = ort.InferenceSession(data, options, providers=["CPUExecutionProvider"])
-            except Exception as e:  # onnxruntime raises its own classes (InvalidProtobuf, Fail, ...), all bare
-                raise BundleError(f"bundle {bundle.path}: {name} is not a graph onnxruntime can load: {e}") from None
-            inputs = sorted(i.name for i in graph.get_inputs())
-            if inputs != sorted(GRAPH_INPUTS[role]):
-                raise BundleError(f"bundle {bundle.path}: {name} takes inputs {inputs}, the {role} graph takes "
-                                  f"{sorted(GRAPH_INPUTS[role])} (does the manifest name the right file?)")
-            return graph
-
         backbone = manifest["backbone"]
         if precision not in PRECISIONS:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if precision == "int8" and "int8_file" not in backbone:
             raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
-        self._backbone = session("backbone", backbone["int8_file" if precision == "int8" else "file"])
+        self._backbone = self._session("backbone", backbone["int8_file" if precision == "int8" else "file"])
         self._pos_table = _position_table(bundle, backbone["pos_embed"])
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
-        self._stem = session("stem", head["stem"])
-        self._query = session("query", head["query"])
-        self.text_encoder = text_encoder_from_manifest(bundle, lambda name: session("text", name))
+        self._stem = self._session("stem", head["stem"])
+        self._query = self._session("query", head["query"])
+        self._text_encoder: Future | None = None  # made when first needed, see `text_encoder`
         self._pos_cache = LRU(POSITION_CACHE_SIZE)
         self._text_cache = LRU(TEXT_CACHE_SIZE)
+        self._lock = threading.Lock()
+
+    def _session(self, role: str, name: str):
+        """A session of the bundle's graph `name`, refused unless it takes the inputs of its `role`."""
+        graph = session_of_bundle_file(self.bundle, name, num_threads=self.num_threads, providers=self.providers)
+        inputs = sorted(i.name for i in graph.get_inputs())
+        if inputs != sorted(GRAPH_INPUTS[role]):
+            raise BundleError(f"bundle {self.bundle.path}: {name} takes inputs {inputs}, the {role} graph takes "
+                              f"{sorted(GRAPH_INPUTS[role])} (does the manifest name the right file?)")
+        return graph
+
+    @property
+    def text_encoder(self) -> TextEncoder:
+        """The bundle's instruction encoder (an ONNX session, or OpenAI's API), created when first needed."""
+        return self._load_text_encoder().result()
+
+    def _load_text_encoder(self) -> Future:
+        """Start making the text encoder in the background (once), so that it loads while the backbone runs."""
+        with self._lock:
+            if self._text_encoder is None:
+                self._text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle,
+                                                     lambda name: self._session("text", name))
+            return self._text_encoder
 
     def __repr__(self) -> str:
-        return f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision})"
+        return (f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision}, "
+                f"{', '.join(self.providers)})")
 
     def _positions(self, rows: int, cols: int) -> np.ndarray:
         pos = self._pos_cache.get((rows, cols))
@@ -258,22 +236,30 @@ _MODELS_LOCK = threading.Lock()
 
 
 def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None, precision: str | None = None,
-         max_side: int | None = None) -> Model:
-    """Load a bundle folder (the default bundle when None) once per process and return the shared model.
+         max_side: int | None = None, providers: str | Sequence[str] | None = None) -> Model:
+    """Load a bundle once per process and return the shared model.
 
+    `bundle` is a folder, ``hf://owner/name[@revision]`` (a bundle published on the Hugging Face Hub,
+    fetched into its cache and checked against the manifest's sha256 once), or None for the default
+    bundle (``$UAD_LITE_BUNDLE``, which may also be an ``hf://`` address).
     `precision` is ``fp32`` (default; matches the torch model to 1e-4) or ``int8`` (the bundle's
     quantized backbone: faster, slightly different maps); ``$UAD_LITE_PRECISION`` sets the default.
     `max_side` overrides the bundle's cap on the image's longest side (pixels after upsampling), trading
-    speed for detail.
+    speed for detail. `providers` names onnxruntime execution providers (``"cuda"``, ``["coreml"]``,
+    onnxruntime's own names; default ``$UAD_LITE_PROVIDERS``, else the CPU), the CPU always the fallback.
     """
+    from .hub import open_bundle
+
     if num_threads is not None:
         check_num_threads(num_threads)
-    opened = Bundle.open(bundle)
+    opened = open_bundle(bundle)
     precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
-    key = (str(opened.path.resolve()), num_threads, precision, max_side)
+    resolved = tuple(resolve_providers(providers))
+    key = (str(opened.path.resolve()), num_threads, precision, max_side, resolved)
     with _MODELS_LOCK:
         if key not in _MODELS:
-            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side)
+            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side,
+                                 providers=resolved)
         return _MODELS[key]
 
 
@@ -287,6 +273,7 @@ class Affordance:
 
     def __init__(self, image: ImageLike, model: Model | None = None):
         self.model = model or load()
+        self.model._load_text_encoder()  # a query follows: the first one's text encoder loads meanwhile
         self.features = self.model.features(image)
 
     @property

@@ -23,7 +23,7 @@ from ..atomic import write_json
 from ..errors import ConfigError, ProviderError, UADError
 from ..headless import use_headless_gl
 from ..redact import public_options, redact
-from ..runtime import available_cpus, check_num_threads
+from ..sessions import available_cpus, check_num_threads
 from . import dataset as ds
 from .assets import Asset
 from .hookspecs import PartLabeller
