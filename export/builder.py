@@ -122,6 +122,18 @@ def read_head_folder(folder: Path) -> tuple[dict, dict]:
     return doc, weights.read_safetensors(tensors)
 
 
+def built_from(bundle: Bundle, checkpoint: str | os.PathLike) -> bool:
+    """Whether `bundle` holds the head of `checkpoint`: a head folder's config and training record match the
+    bundle's head section (an upgrade that ships a new head makes the old bundle stale). A training
+    checkpoint has no such record to compare, so any bundle passes."""
+    folder = Path(checkpoint)
+    if not folder.is_dir():
+        return True
+    doc = weights.read_json(folder / "config.json")
+    head = bundle.manifest["head"]
+    return head.get("config") == doc["model"].get("head") and head.get("provenance") == doc.get("meta", {})
+
+
 def unsupported(checkpoint: str | os.PathLike) -> str | None:
     """Why this builder cannot make a bundle of `checkpoint` (then the torch export can), or None."""
     folder = Path(checkpoint)

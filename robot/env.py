@@ -94,12 +94,16 @@ class PandaTaskEnv(gym.Env):
         self.normalized_actions = normalized_actions
         self.action_space = (spaces.Box(-1.0, 1.0, shape=(7,), dtype=np.float32) if normalized_actions
                              else self.world_action_space)
-        # Finite bounds: the TCP within the arm's reach of its base, finger opening within its joint range
-        # (soft limits: a little slack), depth within the far plane, points within it around the cameras.
+        # Finite bounds: the TCP within the arm's reach of its base, the finger opening within its joint
+        # range's width either side of it (the limits are soft: a hard push drives the fingers past them; a
+        # random action in the checker reached -0.045 m), depth within the far plane, points within it
+        # around the cameras.
         far = float(self.model.vis.map.zfar * self.model.stat.extent)
         span = 2 * far + max(float(np.abs(c.eye).max()) for c in self.task.cameras)
-        proprio_high = np.array([REACH_M] * 3 + [1.0] * 4 + [0.1, 1.0], dtype=np.float32)
-        proprio_low = np.array([-REACH_M] * 3 + [-1.0] * 4 + [-0.01, 0.0], dtype=np.float32)
+        fingers = [self.joint_id(j) for j in panda.FINGER_JOINTS]
+        opening = float(np.ptp(self.model.jnt_range[fingers], axis=1).sum())
+        proprio_high = np.array([REACH_M] * 3 + [1.0] * 4 + [2 * opening, 1.0], dtype=np.float32)
+        proprio_low = np.array([-REACH_M] * 3 + [-1.0] * 4 + [-opening, 0.0], dtype=np.float32)
         obs = {"proprio": spaces.Box(proprio_low, proprio_high, dtype=np.float32),
                "step": spaces.Discrete(self.task.max_keyframes + 1),
                "instruction": spaces.Text(max_length=96, charset=_CHARSET)}

@@ -70,9 +70,23 @@ def test_bundle_info_and_verify(tiny_bundle, tmp_path):
     assert_one_line_error(run("bundle", "verify", broken), "tokenizer.json is missing")
 
 
-def test_bundle_build_if_missing_is_a_no_op_on_a_valid_bundle(tiny_bundle):
-    done = run("bundle", "build", "--if-missing", "--out", tiny_bundle.path)
+def _head_folder(folder, bundle, meta):
+    """A released head folder with `bundle`'s head config and the training record `meta`."""
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"model": {"head": bundle.manifest["head"]["config"]}, "meta": meta}))
+    (folder / "head.safetensors").write_bytes(b"")
+    return folder
+
+
+def test_bundle_build_if_missing_is_a_no_op_on_a_valid_bundle_of_the_same_head(tiny_bundle, tmp_path):
+    from uad_lite.export.builder import built_from
+
+    same = _head_folder(tmp_path / "same", tiny_bundle, {"summary": "random test weights"})
+    done = run("bundle", "build", "--if-missing", "--checkpoint", same, "--out", tiny_bundle.path)
     assert done.returncode == 0 and "already present and valid" in done.stdout
+    # A package upgrade that ships a retrained head makes the installed bundle stale.
+    assert built_from(tiny_bundle, same)
+    assert not built_from(tiny_bundle, _head_folder(tmp_path / "retrained", tiny_bundle, {"summary": "retrained"}))
 
 
 @pytest.mark.parametrize("args, extra, absent", [

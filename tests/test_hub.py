@@ -77,7 +77,8 @@ def test_pull_over_http_and_load_a_url(tiny_bundle, tmp_path, monkeypatch):
         requests = len(server.requests)
         assert uad_lite.load(url) is model and len(server.requests) == requests
     reference = uad_lite.load(tiny_bundle.path).affordance(COFFEE).query(QUERY).array
-    np.testing.assert_array_equal(model.affordance(COFFEE).query(QUERY).array, reference)
+    # The same graphs; onnxruntime may run them as its saved optimised form: equal to float rounding.
+    np.testing.assert_allclose(model.affordance(COFFEE).query(QUERY).array, reference, atol=1e-6)
 
 
 @pytest.mark.parametrize("damage, error, message", [

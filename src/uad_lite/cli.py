@@ -66,7 +66,7 @@ def add_parser(sub) -> None:
     build.add_argument("--out", type=Path, help="bundle folder (default: the default bundle location)")
     build.add_argument("--name", help="bundle name recorded in the manifest")
     build.add_argument("--force", action="store_true", help="replace an existing bundle")
-    build.add_argument("--if-missing", action="store_true", help="do nothing if a valid bundle is already there")
+    build.add_argument("--if-missing", action="store_true", help="do nothing if a valid bundle of this head is already there")
     build.add_argument("--no-int8", dest="int8", action="store_false", help="leave out the int8 backbone")
     build.set_defaults(func=_bundle_build)
     pull = bsub.add_parser("pull", help="fetch a published bundle, checking every file against its sha256")
@@ -138,18 +138,21 @@ def _query(args) -> int:
 def _bundle_build(args) -> int:
     from .bundle import Bundle, default_bundle_path
 
+    from uad_lite.export import builder
+
     out = args.out or default_bundle_path()
+    checkpoint = args.checkpoint or builder.DEFAULT_CHECKPOINT
     if args.if_missing:
         try:
-            Bundle.open(out).verify()
+            bundle = Bundle.open(out)
+            bundle.verify()
         except UADError:
             pass
         else:
-            print(f"bundle already present and valid at {out}")
-            return 0
-    from uad_lite.export import builder
-
-    checkpoint = args.checkpoint or builder.DEFAULT_CHECKPOINT
+            if builder.built_from(bundle, checkpoint):
+                print(f"bundle already present and valid at {out}")
+                return 0
+            print(f"the bundle at {out} holds another head than {checkpoint}: rebuilding it")
     kwargs = {"name": args.name} if args.name else {}
     if builder.unsupported(checkpoint) is None:
         builder.build_bundle(checkpoint, out, force=args.force or args.if_missing, int8=args.int8, **kwargs)
@@ -253,11 +256,27 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is when a record comes (a caller that swaps it, as a test does, is
+    followed rather than left with a closed stream)."""
+
+    def __init__(self):
+        super().__init__()
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value):
+        pass
+
+
 def _log_to_stderr() -> None:
     """The library reports progress through `logging` (logger ``uad_lite``); the command prints it."""
     logger = logging.getLogger("uad_lite")
     if not logger.handlers:
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(message)s"))
         logger.addHandler(handler)
         logger.setLevel(logging.INFO)

@@ -1,0 +1,98 @@
+"""Head sweeps on a room feature cache: train a head with JSON overrides, score its peak on the cache's val and
+heldout views (patch level) and its maps on a real-photo mask dataset.
+
+    python docs/experiments/scripts/head_sweep.py CACHE NAME '{"epochs": 4, "kernels": [1, 1, 1]}' \
+        --photos ../shared/eval/roboafford-dev --out RUNS/sweep
+
+Override keys: any TrainConfig field, "preset", "kernels"/"filters" (the head), "upto" (the first N scenes only).
+Results are appended to OUT/results.jsonl; OUT/NAME.pt is reused when it exists.
+"""
+import json, sys, time
+from dataclasses import replace
+from pathlib import Path
+import numpy as np, torch
+from uad_lite.train.cache import FeatureCache
+from uad_lite.train.trainer import load_config, train, phrasing_table, _batch
+from uad_lite import metrics
+from uad_lite.runtime import load, upsample_bilinear, sigmoid
+
+def dev_features(root: Path, cache_path: Path):
+    if cache_path.exists():
+        d = np.load(cache_path, allow_pickle=False)
+        return {k: d[k] for k in d.files}
+    m = load()
+    rows = [json.loads(l) for l in (root / "annotations.jsonl").read_text().splitlines()]
+    out = {}
+    from PIL import Image
+    for i, r in enumerate(rows):
+        f = m.features(str(root / r["image"]))
+        out[f"f{i}"] = f.features
+        out[f"m{i}"] = np.asarray(Image.open(root / r["mask"]).convert("L")) > 127
+    np.savez(cache_path, **out)
+    return out
+
+def score_dev(head, text, root: Path, cache_path: Path, fields=("instruction", "question")):
+    d = dev_features(root, cache_path)
+    rows = [json.loads(l) for l in (root / "annotations.jsonl").read_text().splitlines()]
+    res = {}
+    for field in fields:
+        emb = torch.from_numpy(np.asarray(text.encode([r[field] for r in rows]), np.float32))
+        ph, tp, au = [], [], []
+        for i, r in enumerate(rows):
+            with torch.no_grad():
+                lg = head(torch.from_numpy(d[f"f{i}"]), emb[i:i+1])[0, 0].numpy()
+            mask = d[f"m{i}"]
+            pred = upsample_bilinear(sigmoid(lg), *mask.shape)
+            ph.append(metrics.peak_hit(pred, mask)); tp.append(metrics.top_precision(pred, mask)); au.append(metrics.auc(pred, mask))
+        res[field] = {"peak": round(float(np.mean(ph)), 3), "top1": round(float(np.mean(tp)), 3), "auc": round(float(np.mean(au)), 3),
+                      "hits": [int(x > 0.5) for x in ph]}
+    return res
+
+def score_val(head, cache, groups=("val",)):
+    idx = cache.split(*groups)
+    ph = phrasing_table(cache)
+    hits, n = 0, 0
+    for i in range(0, len(idx), 16):
+        feats, owner, lang, tg = _batch(cache, idx[i:i+16], ph, None)
+        with torch.no_grad():
+            lg = head.query(head.stem(feats)[owner], lang)[:, 0]
+        pos = tg.flatten(1).sum(1) > 0
+        am = lg.flatten(1).argmax(1)
+        hits += int((tg.flatten(1)[torch.arange(len(am)), am] > 0)[pos].sum()); n += int(pos.sum())
+    return round(hits / max(n, 1), 3)
+
+if __name__ == "__main__":
+    import argparse
+    ap = argparse.ArgumentParser()
+    ap.add_argument("cache"); ap.add_argument("name"); ap.add_argument("overrides", nargs="?", default="{}")
+    ap.add_argument("--photos", type=Path, required=True); ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+    cache_dir, name, overrides = args.cache, args.name, json.loads(args.overrides)
+    args.out.mkdir(parents=True, exist_ok=True)
+    upto = overrides.pop("upto", None)
+    cfg = load_config(None, overrides.pop("preset", "rooms"))
+    head = {k: tuple(overrides.pop(k)) for k in ("filters", "kernels") if k in overrides}
+    cfg = replace(cfg, **{k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()})
+    if head:
+        from uad_lite.nn.head import HeadConfig
+        cfg = replace(cfg, model=replace(cfg.model, head=replace(cfg.model.head, **head)))
+    overrides.update(head)
+    cache = FeatureCache(cache_dir)
+    if upto:
+        cache.scenes = cache.scenes[:upto]
+    t = time.time()
+    path = args.out / f"{name}.pt"
+    if not path.exists():
+        train(cache, cfg, path, progress=False, log=lambda *a: None)
+    from uad_lite.nn.head import FiLMHead
+    from uad_lite.nn.text import load_text_encoder
+    from uad_lite.nn.model import load_checkpoint
+    ck = load_checkpoint(path)
+    head = FiLMHead(cfg.model.head); head.load_state_dict(ck.head_state); head.eval()
+    text = load_text_encoder(**cfg.model.text_encoder)
+    out = {"name": name, "overrides": {**overrides, "upto": upto}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
+           "heldout_peak": score_val(head, cache, ("heldout",)) if not set(cfg.train_groups) >= {"heldout"} else None,
+           "dev": score_dev(head, text, args.photos, args.out / "photo_features.npz"), "loss": ck.meta["history"][-1]["train_loss"]}
+    print(json.dumps(out))
+    with open(args.out / "results.jsonl", "a") as f:
+        f.write(json.dumps(out) + "\n")
