@@ -155,14 +155,24 @@ def _bundle_build(args) -> int:
             print(f"the bundle at {out} holds another head than {checkpoint}: rebuilding it")
     kwargs = {"name": args.name} if args.name else {}
     if builder.unsupported(checkpoint) is None:
-        builder.build_bundle(checkpoint, out, force=args.force or args.if_missing, int8=args.int8, **kwargs)
-        return 0
-    try:
-        from uad_lite.export.bundle import build_bundle
-    except ImportError as e:
-        raise UADError(f"exporting {checkpoint} needs the export extra (pip install 'uad-lite[export]'): {e}") from None
+        build_bundle = builder.build_bundle
+    else:
+        try:
+            from uad_lite.export.bundle import build_bundle
+        except ImportError as e:
+            raise UADError(f"exporting {checkpoint} needs the export extra (pip install 'uad-lite[export]'): {e}") from None
     build_bundle(checkpoint, out, force=args.force or args.if_missing, int8=args.int8, **kwargs)
+    _warm_up(out)
     return 0
+
+
+def _warm_up(bundle) -> None:
+    """One map from a new bundle, so its files' hashes are remembered and onnxruntime's optimised graphs saved:
+    the user's first start is then as fast as any later one (docs/performance.md)."""
+    from .assets import COFFEE
+    from .runtime import load
+
+    load(bundle).affordance(COFFEE).query("handle of the mug -- region to grasp and lift")
 
 
 def _bundle_pull(args) -> int:
