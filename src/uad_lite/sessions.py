@@ -95,6 +95,8 @@ def session_options(num_threads: int | None = None):
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     # Sessions are called in turn (backbone, head, text): spinning threads would steal each other's cores.
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    # Images come in many sizes: a memory pattern per input shape would grow without bound (bench/soak.py).
+    options.enable_mem_pattern = False
     options.log_severity_level = ORT_ERROR
     return options
 
