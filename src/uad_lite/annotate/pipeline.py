@@ -383,7 +383,7 @@ def _execute(todo, config, out, executor, jobs, ray_address):
 def _execute_pool(todo, config, out, jobs):
     """`jobs` worker processes; none outlives this generator, nor this process (see `_worker_init`)."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     env = {"MUJOCO_GL": use_headless_gl(), "OMP_NUM_THREADS": str(config.threads)}
@@ -395,8 +395,13 @@ def _execute_pool(todo, config, out, jobs):
         futures = [pool.submit(annotate_object, a, config, str(out)) for a in todo]
         workers = set(multiprocessing.active_children()) - others
         try:
-            for f in as_completed(futures):
-                yield f.result()
+            pending = set(futures)
+            while pending:
+                # Timed waits: Ctrl-C may be delivered to another thread of this process, and a main thread
+                # blocked on a lock without a timeout would not see it until an object finishes.
+                done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                for f in done:
+                    yield f.result()
         except BrokenProcessPool:
             raise UADError("a worker process died; rerun the same command to resume") from None
         finished = True
