@@ -42,7 +42,7 @@ for r in rows:
     crop = model.maps(model.features(np.ascontiguousarray(rgb[y0:y1, x0:x1])), [r[field]])[0]
     refined = first * 0.5
     refined[y0:y1, x0:x1] = crop
-    times["refined"] += time.perf_counter() - t + 0  # the refinement's extra cost
+    times["refined"] += time.perf_counter() - t  # the refinement's extra cost
     for name, pred in (("single", first), ("refined", refined)):
         scores[name].append((metrics.peak_hit(pred, mask), metrics.top_precision(pred, mask), metrics.auc(pred, mask)))
 n = len(scores["single"])
