@@ -2,6 +2,9 @@
 shipped and the study presets, and the rendered held-out evaluation set."""
 
 import json
+import os
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -68,3 +71,28 @@ def test_room_training_end_to_end(rooms, tmp_path, preset):
             assert r["instruction"] in held
         else:
             assert r["instruction"] not in held
+
+
+HELDOUT_SCRIPT = """
+import sys
+from uad_lite.annotate.room_dataset import RoomDataset
+from uad_lite.train.data import SplitConfig, Splits, hold_out_phrasings, write_room_heldout
+rooms = RoomDataset(sys.argv[1])
+objects = rooms.objects.items()
+splits = Splits(sorted(o for o, m in objects if m["split"] == "train"), [],
+                sorted(o for o, m in objects if m["split"] == "novel_instance"),
+                sorted({m["category"] for _, m in objects if m["split"] == "novel_category"}),
+                hold_out_phrasings(rooms.tasks, SplitConfig(novel_instruction=0.3)))
+write_room_heldout(rooms, splits, sys.argv[2])
+"""
+
+
+def test_the_rendered_heldout_set_is_the_same_in_every_process(rooms, tmp_path):
+    """Runs compared on their held-out sets must see the same items: no draw may follow string hashing."""
+    written = []
+    for hash_seed in ("1", "2"):
+        out = tmp_path / f"heldout-{hash_seed}"
+        subprocess.run([sys.executable, "-c", HELDOUT_SCRIPT, str(rooms.folder), str(out)], check=True,
+                       env={**os.environ, "PYTHONHASHSEED": hash_seed})
+        written.append((out / "annotations.jsonl").read_text())
+    assert written[0] and written[0] == written[1]

@@ -175,7 +175,8 @@ def write_room_heldout(rooms, splits: Splits, out: str | os.PathLike, per_split:
     ``train``: views of validation rooms (never trained on), their parts asked with training phrasings;
     ``novel_instruction``: the same views asked with held-out phrasings; ``novel_instance`` and
     ``novel_category``: views of held-out rooms, asked about the held-out object's parts. Ground truth is
-    the part's exact mask; parts smaller than the dataset's `min_pixels` are not asked.
+    the part's exact mask; parts smaller than the dataset's `min_pixels` are not asked. The same dataset,
+    splits and `seed` give the same set in every process (no draw depends on set order).
     """
     out = Path(out)
     (out / "images").mkdir(parents=True, exist_ok=True)
@@ -188,7 +189,7 @@ def write_room_heldout(rooms, splits: Splits, out: str | os.PathLike, per_split:
         if row["group"] not in ("val", "heldout"):
             continue
         ids = {o for o, _ in row["pieces"]}
-        for category, part in {(rooms.objects[o]["category"], p) for o, p in row["pieces"]}:
+        for category, part in sorted({(rooms.objects[o]["category"], p) for o, p in row["pieces"]}):
             texts = rooms.tasks.get(category, {}).get(part, [])
             if not texts:
                 continue
@@ -200,7 +201,7 @@ def write_room_heldout(rooms, splits: Splits, out: str | os.PathLike, per_split:
                     candidates["novel_instruction"].append((index, (category, part), rng.choice(novel)))
             else:
                 splits_here = {rooms.objects[o]["split"] for o in ids if rooms.objects[o]["category"] == category}
-                for split in splits_here - {"train"}:
+                for split in sorted(splits_here - {"train"}):
                     candidates[split].append((index, (category, part), rng.choice([t for t in texts if t not in held] or texts)))
     rows, counts = [], defaultdict(int)
     for split in SPLITS:
