@@ -16,6 +16,7 @@ from uad_lite.errors import WeightsError
 OPSET = 17
 DINOV2_LN_EPS = 1e-6
 LEAKY_SLOPE = 0.02  # uad_lite.nn.head.LEAKY_SLOPE
+NORM_EPS = 1e-6     # uad_lite.nn.head.NORM_EPS
 
 
 class _Graph:
@@ -137,7 +138,8 @@ def film_head_graphs(state: dict, config: dict) -> tuple[onnx.ModelProto, onnx.M
     Stem: features B x C x rows x cols -> the first convolution. Query: (stem, text N x D) -> logits
     N x 1 x rows x cols: per layer FiLM ``(1 + gamma(t)) * x + beta(t)``, then LeakyReLU and the next
     convolution, nothing after the last FiLM. `config` is the head section of a checkpoint's config
-    (``in_channels``, ``lang_dim``, ``filters``, ``kernels``).
+    (``in_channels``, ``lang_dim``, ``filters``, ``kernels``, optionally ``normalize``: each patch's
+    features scaled to length ``sqrt(in_channels)`` first).
     """
     filters, kernels = list(config["filters"]), list(config["kernels"])
     if len(filters) != len(kernels) or not filters:
@@ -147,7 +149,11 @@ def film_head_graphs(state: dict, config: dict) -> tuple[onnx.ModelProto, onnx.M
             raise WeightsError(f"head weights convs.{i} have shape {state[f'convs.{i}.weight'].shape}, "
                              f"the config says {out} filters of {k} x {k}")
     stem = _Graph("film_head_stem")
-    stem.nodes.append(helper.make_node("Identity", [_conv(stem, "features", state["convs.0.weight"],
+    x = "features"
+    if config.get("normalize"):
+        norm = stem.op("Max", stem.op("ReduceL2", x, axes=[1], keepdims=1), stem.const(NORM_EPS))
+        x = stem.op("Mul", stem.op("Div", x, norm), stem.const(float(config["in_channels"]) ** 0.5))
+    stem.nodes.append(helper.make_node("Identity", [_conv(stem, x, state["convs.0.weight"],
                                                           state["convs.0.bias"])], ["stem"]))
     stem_model = stem.model(
         [_tensor("features", TensorProto.FLOAT, ["batch", config["in_channels"], "rows", "cols"])],

@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from uad_lite.export.bundle import DEFAULT_CHECKPOINT
@@ -42,9 +41,10 @@ def test_default_bundle_builds_with_parity_and_follows_the_instruction(default_b
                               "inside of the cup -- region to pour liquid into"])
     assert handle.array.shape == inside.array.shape == a.image.shape[:2]
     assert 0 <= handle.array.min() and handle.array.max() <= 1
-    # Task-conditioned: the two instructions light up different places.
-    assert np.abs(handle.array - inside.array).max() > 0.2
-    assert handle.peak() != inside.peak()
+    # Task-conditioned: each map peaks where the other is below half its own maximum (relative, since the
+    # head's maps on this photo top out at 0.10-0.12).
+    (hx, hy), (ix, iy) = handle.peak(), inside.peak()
+    assert inside.array[hy, hx] < 0.5 * inside.array.max() and handle.array[iy, ix] < 0.5 * handle.array.max()
 
 
 # The coffee photo's parts, in pixels of the 600 x 400 image: the mug's handle and the coffee's surface.
@@ -64,7 +64,7 @@ def test_default_bundle_finds_the_coffee(default_bundle):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 23 is open: the shipped head's handle peak lands on the spoon")
+@pytest.mark.xfail(strict=True, reason="issue 23 is open: the shipped head's handle peak misses the handle")
 def test_default_bundle_finds_the_handle(default_bundle):
     import uad_lite
     from uad_lite.assets import COFFEE

@@ -4,7 +4,8 @@ heldout views (patch level) and its maps on a real-photo mask dataset.
     python docs/experiments/scripts/head_sweep.py CACHE NAME '{"epochs": 4, "kernels": [1, 1, 1]}' \
         --photos ../shared/eval/roboafford-dev --out RUNS/sweep
 
-Override keys: any TrainConfig field, "preset", "kernels"/"filters" (the head), "upto" (the first N scenes only).
+Override keys: any TrainConfig field, "preset", "kernels"/"filters"/"normalize" (the head), "upto" (the first N
+scenes only).
 Results are appended to OUT/results.jsonl; OUT/NAME.pt is reused when it exists.
 """
 import json, sys, time
@@ -71,7 +72,8 @@ if __name__ == "__main__":
     args.out.mkdir(parents=True, exist_ok=True)
     upto = overrides.pop("upto", None)
     cfg = load_config(None, overrides.pop("preset", "rooms"))
-    head = {k: tuple(overrides.pop(k)) for k in ("filters", "kernels") if k in overrides}
+    head = {k: overrides.pop(k) for k in ("filters", "kernels", "normalize") if k in overrides}
+    head = {k: tuple(v) if isinstance(v, list) else v for k, v in head.items()}
     cfg = replace(cfg, **{k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()})
     if head:
         from uad_lite.nn.head import HeadConfig

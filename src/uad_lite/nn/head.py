@@ -8,23 +8,31 @@ import torch
 from torch import nn
 
 LEAKY_SLOPE = 0.02
+NORM_EPS = 1e-6
 
 
 @dataclass(frozen=True)
 class HeadConfig:
-    """Shape of the head; defaults are the released ``Conv2DFiLMNet(filters=[256, 64, 1], kernels=[3, 3, 1])``."""
+    """Shape of the head; defaults are the released ``Conv2DFiLMNet(filters=[256, 64, 1], kernels=[3, 3, 1])``.
+
+    `normalize` scales each patch's feature vector to length ``sqrt(in_channels)`` before the first
+    convolution: rendered views and photos give DINOv2 patch features of different norms (a median of 50
+    in the rendered rooms, 36-53 per photo in the dev set), and the head should see what a patch shows,
+    not how strongly.
+    """
 
     in_channels: int = 384
     lang_dim: int = 384
     filters: tuple[int, ...] = (256, 64, 1)
     kernels: tuple[int, ...] = (3, 3, 1)
+    normalize: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "HeadConfig":
-        return cls(d["in_channels"], d["lang_dim"], tuple(d["filters"]), tuple(d["kernels"]))
+        return cls(d["in_channels"], d["lang_dim"], tuple(d["filters"]), tuple(d["kernels"]), bool(d.get("normalize", False)))
 
 
 class FiLM(nn.Module):
@@ -71,6 +79,8 @@ class FiLMHead(nn.Module):
 
     def stem(self, features: torch.Tensor) -> torch.Tensor:
         """B x C x rows x cols features -> the first convolution's output, before FiLM."""
+        if self.config.normalize:
+            features = nn.functional.normalize(features, dim=1, eps=NORM_EPS) * self.config.in_channels ** 0.5
         return self.convs[0](features)
 
     def query(self, stem: torch.Tensor, lang: torch.Tensor) -> torch.Tensor:

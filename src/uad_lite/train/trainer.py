@@ -59,8 +59,9 @@ class TrainConfig:
             raise ConfigError(f"bad training config: {e}") from None
 
 
-ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=0.1,
-             model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1))), cache=CacheConfig(slots=10, negatives=2))
+ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0,
+             model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1), normalize=True)),
+             cache=CacheConfig(slots=10, negatives=2))
 
 # The released code's and the paper's hyper-parameters (see docs/training.md), and this project's default,
 # sized for about two hours on two CPU cores.
@@ -71,7 +72,8 @@ PRESETS = {
     "paper": TrainConfig(epochs=30, batch_size=8, lr=1e-3, lr_step=None),
     # Room datasets (`uad-lite annotate rooms`): the shipped model trains on every group (every category),
     # the held-out study on training rooms only, without its held-out phrasings. Both use a pointwise head
-    # (1 x 1 kernels) and the localization term: better on the rendered held-out views (docs/training.md).
+    # (1 x 1 kernels) on per-patch normalised features and the localization term at 1.0: better on the
+    # rendered held-out views (docs/experiments/2026-training.md).
     "rooms": TrainConfig(**ROOMS, train_groups=("train", "heldout"), splits=SplitConfig(novel_instruction=0.0)),
     "rooms-study": TrainConfig(**ROOMS, train_groups=("train",), splits=SplitConfig(novel_instruction=0.15)),
 }
