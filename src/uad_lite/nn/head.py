@@ -32,7 +32,8 @@ class HeadConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "HeadConfig":
-        return cls(d["in_channels"], d["lang_dim"], tuple(d["filters"]), tuple(d["kernels"]), bool(d.get("normalize", False)))
+        return cls(d["in_channels"], d["lang_dim"], tuple(d["filters"]), tuple(d["kernels"]),
+                   bool(d.get("normalize", False)))
 
 
 class FiLM(nn.Module):
