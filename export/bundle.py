@@ -79,7 +79,8 @@ def _export_all(model: TorchAffordanceModel, meta: dict, folder: Path, name: str
         {"name": backbone.spec.name, "file": "backbone.onnx", "pos_embed": "pos_embed.npy",
          "pos_interpolation": backbone.spec.pos_interpolation, "dim": backbone.dim,
          "registers": backbone.spec.registers, "patch_size": backbone.spec.patch_size,
-         **({"int8_file": "backbone.int8.onnx"} if int8 else {}), "provenance": backbone.provenance},
+         **({"int8_file": "backbone.int8.onnx"} if int8 else {}),
+         **({"layer": backbone.layer} if backbone.layer else {}), "provenance": backbone.provenance},
         {"stem": "head_stem.onnx", "query": "head_query.onnx", "config": head.config.to_dict(), "provenance": meta},
         text_section)
     content["exporter"] = "torch"

@@ -89,13 +89,14 @@ def _tensor(name: str, elem_type: int, shape: list) -> onnx.ValueInfoProto:
     return helper.make_tensor_value_info(name, elem_type, shape)
 
 
-def dinov2_graph(state: dict, num_heads: int, patch_size: int = 14) -> onnx.ModelProto:
+def dinov2_graph(state: dict, num_heads: int, patch_size: int = 14, layer: int | None = None) -> onnx.ModelProto:
     """DINOv2 (no registers) from transformers-layout weights: (pixel_values B x 3 x H x W, pos_embed
     1 x (1 + rows*cols) x C, the position table already resized to the grid) -> features B x C x rows x cols,
-    patch tokens after the final norm; H and W are any multiples of `patch_size`."""
+    patch tokens after the final norm; H and W are any multiples of `patch_size`. With `layer`, only the
+    first `layer` blocks run and their output is the features, without the final norm."""
     g = _Graph("dinov2")
     dim = state["embeddings.cls_token"].shape[-1]
-    layers = sorted({int(k.split(".")[2]) for k in state if k.startswith("encoder.layer.")})
+    layers = sorted({int(k.split(".")[2]) for k in state if k.startswith("encoder.layer.")})[:layer]
     patches = g.op("Conv", "pixel_values", g.const(state["embeddings.patch_embeddings.projection.weight"]),
                    g.const(state["embeddings.patch_embeddings.projection.bias"]),
                    kernel_shape=[patch_size, patch_size], strides=[patch_size, patch_size])
@@ -114,14 +115,16 @@ def dinov2_graph(state: dict, num_heads: int, patch_size: int = 14) -> onnx.Mode
         h = g.linear(g.gelu(g.linear(h, state[f"{p}.mlp.fc1.weight"], state[f"{p}.mlp.fc1.bias"], f"{p}.mlp.fc1")),
                      state[f"{p}.mlp.fc2.weight"], state[f"{p}.mlp.fc2.bias"], f"{p}.mlp.fc2")
         x = g.op("Add", x, g.op("Mul", h, g.const(state[f"{p}.layer_scale2.lambda1"])))
-    x = g.layer_norm(x, state["layernorm.weight"], state["layernorm.bias"], DINOV2_LN_EPS, "layernorm")
+    if layer is None:
+        x = g.layer_norm(x, state["layernorm.weight"], state["layernorm.bias"], DINOV2_LN_EPS, "layernorm")
     big = np.iinfo(np.int64).max
     grid = g.op("Transpose", g.op("Slice", x, g.ints(1), g.ints(big), g.ints(1)), perm=[0, 2, 1])
     g.nodes.append(helper.make_node("Reshape", [grid, g.op("Shape", patches)], ["features"]))
     return g.model([_tensor("pixel_values", TensorProto.FLOAT, ["batch", 3, "height", "width"]),
                     _tensor("pos_embed", TensorProto.FLOAT, [1, "tokens", dim])],
                    [_tensor("features", TensorProto.FLOAT, ["batch", dim, "rows", "cols"])],
-                   "DINOv2 patch tokens after the final norm; position table as an input")
+                   (f"DINOv2 patch tokens after block {layer}" if layer else "DINOv2 patch tokens after the final norm")
+                   + "; position table as an input")
 
 
 def _conv(g: _Graph, x: str, weight: np.ndarray, bias: np.ndarray) -> str:

@@ -25,8 +25,10 @@ def silu(x):
     return x / (1.0 + np.exp(-x))
 
 
-def patch_tokens(p: dict, image: np.ndarray, heads: int, registers: int = 0, patch: int = 14) -> np.ndarray:
-    """(rows*cols, C) normalised patch tokens of a 3 x H x W image at the checkpoint's native grid.
+def patch_tokens(p: dict, image: np.ndarray, heads: int, registers: int = 0, patch: int = 14,
+                 layer: int | None = None) -> np.ndarray:
+    """(rows*cols, C) normalised patch tokens of a 3 x H x W image at the checkpoint's native grid; with
+    `layer`, the output of that block instead (not normalised).
 
     `p` holds float64 arrays: patch_w (C,3,14,14), patch_b, cls (C,), pos (1+S*S, C), reg (R, C),
     norm_w, norm_b, and `layers`, a list of dicts with norm1_w/b, q_w/b, k_w/b, v_w/b, proj_w/b, ls1,
@@ -42,7 +44,7 @@ def patch_tokens(p: dict, image: np.ndarray, heads: int, registers: int = 0, pat
         x = np.concatenate([x[:1], p["reg"], x[1:]], 0)
     dim = x.shape[1]
     d = dim // heads
-    for lp in p["layers"]:
+    for lp in p["layers"][:layer]:
         y = layer_norm(x, lp["norm1_w"], lp["norm1_b"])
         q, k, v = (y @ lp[f"{n}_w"].T + lp[f"{n}_b"] for n in "qkv")
         out = np.zeros_like(x)
@@ -59,7 +61,8 @@ def patch_tokens(p: dict, image: np.ndarray, heads: int, registers: int = 0, pat
         else:
             mlp = gelu(y @ lp["fc1_w"].T + lp["fc1_b"]) @ lp["fc2_w"].T + lp["fc2_b"]
         x = x + lp["ls2"] * mlp
-    x = layer_norm(x, p["norm_w"], p["norm_b"])
+    if layer is None:
+        x = layer_norm(x, p["norm_w"], p["norm_b"])
     return x[1 + registers:]
 
 

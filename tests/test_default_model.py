@@ -73,3 +73,20 @@ def test_default_bundle_finds_the_handle(default_bundle):
     x, y = handle.peak()
     x0, y0, x1, y1 = HANDLE_BOX
     assert x0 <= x <= x1 and y0 <= y <= y1, f"handle peak at {(x, y)}"
+
+
+@pytest.mark.slow
+def test_a_cache_reads_the_bundle_only_for_the_same_features(default_bundle, monkeypatch):
+    """The feature cache runs the default bundle's graphs only when they compute the features the config
+    asks for: the same backbone block among them."""
+    from dataclasses import replace
+
+    from uad_lite.train.recipe import _matching_bundle
+    from uad_lite.train.trainer import load_config
+
+    monkeypatch.setenv("UAD_LITE_BUNDLE", str(default_bundle.path))
+    rooms = load_config(None, "rooms")
+    assert "layer" not in default_bundle.manifest["backbone"] and "layer" not in rooms.model.backbone
+    assert _matching_bundle(rooms) is not None
+    inner = replace(rooms, model=replace(rooms.model, backbone={**rooms.model.backbone, "layer": 9}))
+    assert _matching_bundle(inner) is None

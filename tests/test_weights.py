@@ -28,9 +28,9 @@ def _run(backbone, image):
     return out[0].reshape(out.shape[1], -1).T.numpy()  # (rows*cols, C)
 
 
-def _reference(sd, spec, image):
+def _reference(sd, spec, image, layer=None):
     params = reference_params_from_official(sd, spec.num_layers)
-    return patch_tokens(params, image.astype(np.float64), spec.num_heads, spec.registers)
+    return patch_tokens(params, image.astype(np.float64), spec.num_heads, spec.registers, layer=layer)
 
 
 def _save_official(sd, path):
@@ -91,6 +91,26 @@ def test_official_checkpoint_matches_reference(tmp_path, name):
     backbone = load_backbone(name, source="hub", path=tmp_path / spec.hub_file)
     image = _image()
     np.testing.assert_allclose(_run(backbone, image), _reference(sd, spec, image), atol=2e-4)
+
+
+def test_an_intermediate_layer_is_that_blocks_output(tmp_path):
+    """`layer=k`: the tokens after block k, without the final norm, in both forward passes."""
+    from uad_lite import posembed
+
+    spec = BACKBONES["dinov2_vits14"]
+    sd = random_official_checkpoint(spec.hidden_size, spec.num_layers, GRID, seed=7)
+    _save_official(sd, tmp_path / spec.hub_file)
+    backbone = load_backbone("dinov2_vits14", "hub", tmp_path / spec.hub_file, layer=5)
+    image = _image(2)
+    np.testing.assert_allclose(_run(backbone, image), _reference(sd, spec, image, layer=5), atol=2e-4)
+    pos = torch.from_numpy(posembed.interpolate(backbone.position_table(), GRID, GRID, spec.pos_interpolation))
+    with torch.no_grad():
+        graph = backbone.forward_with_positions(torch.from_numpy(image[None]), pos)[0]
+    np.testing.assert_allclose(graph.reshape(spec.hidden_size, -1).T.numpy(), _run(backbone, image), atol=1e-4)
+    assert len(backbone.model.encoder.layer) == 5 and backbone.layer == 5
+    for bad in (0, 13, 2.5, True):
+        with pytest.raises(ConfigError, match="layer must be an integer from 1 to 12"):
+            load_backbone("dinov2_vits14", "hub", tmp_path / spec.hub_file, layer=bad)
 
 
 def test_official_swiglu_checkpoint_matches_reference(tmp_path):

@@ -101,7 +101,7 @@ class ImageFeatures:
     """What the backbone computed for one image: reused by every query on it."""
 
     image: np.ndarray      # H x W x 3 uint8, the input as given
-    features: np.ndarray   # 1 x C x rows x cols, DINOv2 patch tokens after the final norm
+    features: np.ndarray   # 1 x C x rows x cols, DINOv2 patch tokens (the bundle's backbone output)
     stem: np.ndarray       # 1 x F x rows x cols, the head's first convolution (text-independent)
 
     @property

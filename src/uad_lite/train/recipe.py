@@ -67,6 +67,7 @@ def _matching_bundle(config: TrainConfig):
     wanted = config.model
     same = (manifest["backbone"].get("provenance", {}).get("backbone") == wanted.backbone.get("name")
             and manifest["backbone"].get("provenance", {}).get("source") == wanted.backbone.get("source")
+            and manifest["backbone"].get("layer") == wanted.backbone.get("layer")
             and manifest["text_encoder"].get("name") == wanted.text_encoder.get("name")
             and Preprocess.from_dict(manifest["preprocess"]) == wanted.preprocess and "path" not in wanted.backbone)
     return model if same else None
