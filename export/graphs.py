@@ -13,6 +13,8 @@ from onnx import TensorProto, helper, numpy_helper
 
 from uad_lite.errors import WeightsError
 
+from .weights import check_layer
+
 OPSET = 17
 DINOV2_LN_EPS = 1e-6
 LEAKY_SLOPE = 0.02  # uad_lite.nn.head.LEAKY_SLOPE
@@ -96,7 +98,9 @@ def dinov2_graph(state: dict, num_heads: int, patch_size: int = 14, layer: int |
     first `layer` blocks run and their output is the features, without the final norm."""
     g = _Graph("dinov2")
     dim = state["embeddings.cls_token"].shape[-1]
-    layers = sorted({int(k.split(".")[2]) for k in state if k.startswith("encoder.layer.")})[:layer]
+    layers = sorted({int(k.split(".")[2]) for k in state if k.startswith("encoder.layer.")})
+    check_layer(layer, len(layers))
+    layers = layers[:layer]
     patches = g.op("Conv", "pixel_values", g.const(state["embeddings.patch_embeddings.projection.weight"]),
                    g.const(state["embeddings.patch_embeddings.projection.bias"]),
                    kernel_shape=[patch_size, patch_size], strides=[patch_size, patch_size])

@@ -105,7 +105,7 @@ class DinoBackbone(nn.Module):
 
     `layer` (1 .. the model's depth, default: all of them) keeps only the first `layer` blocks: the features
     are then that block's output tokens as they are, without the final norm (which is fitted to the last
-    block's), and carry parts across instances better than the last block's (docs/experiments)."""
+    block's); docs/experiments/2026-training.md measures them."""
 
     def __init__(self, model: nn.Module, spec: BackboneSpec, provenance: dict, layer: int | None = None):
         super().__init__()
