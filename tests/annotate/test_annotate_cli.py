@@ -95,6 +95,14 @@ def live_in_group(pgid):
     return pids
 
 
+def where_it_hangs(proc):
+    """A hung process's signal masks (from /proc) and every thread's Python stack (faulthandler, on SIGABRT)."""
+    masks = [line for line in Path(f"/proc/{proc.pid}/status").read_text().splitlines() if line.startswith("Sig")]
+    os.kill(proc.pid, signal.SIGABRT)
+    _, err = proc.communicate(timeout=60)
+    return "\n".join(masks) + "\n" + err
+
+
 def wait_for(condition, seconds=600):
     deadline = time.time() + seconds
     while not condition() and time.time() < deadline:
@@ -144,11 +152,14 @@ def test_ctrl_c_stops_the_workers_and_ends_in_one_line(tmp_path, tiny_bundle):
         cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, tmp_path / "d", tiny_bundle), "--jobs", "2",
                *vlm_args(server)]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
+                                start_new_session=True, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
         try:
             assert wait_for(lambda: len(server.requests) == 2)      # both workers wait on the VLM
             os.killpg(proc.pid, signal.SIGINT)                      # what Ctrl-C in a terminal does
-            _, err = proc.communicate(timeout=120)
+            try:
+                _, err = proc.communicate(timeout=120)
+            except subprocess.TimeoutExpired:
+                pytest.fail(f"still running 120 s after Ctrl-C\n{where_it_hangs(proc)}")
         finally:
             proc.kill()
             gate.set()
