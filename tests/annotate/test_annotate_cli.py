@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -145,14 +146,27 @@ def test_killed_run_leaves_no_process_and_resumes_without_losing_or_redoing_work
     assert len((out / "manifest.jsonl").read_text().splitlines()) == 9
 
 
+@contextmanager
+def sigint_caught():
+    """SIGINT caught in this process while it starts a child, so the child starts with SIGINT at its default
+    (a caught signal resets at exec): a shell starts background jobs, pytest among them, with SIGINT ignored,
+    and an ignored signal stays ignored in every child, where Ctrl-C would then do nothing."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def test_ctrl_c_stops_the_workers_and_ends_in_one_line(tmp_path, tiny_bundle):
     gate = threading.Event()
     with ScriptedServer("openai", [("block", gate, GOOD)]) as server:
         meshes = mug_meshes(tmp_path / "meshes", ["m0", "m1"])
         cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, tmp_path / "d", tiny_bundle), "--jobs", "2",
                *vlm_args(server)]
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+        with sigint_caught():
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                    start_new_session=True, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
         try:
             assert wait_for(lambda: len(server.requests) == 2)      # both workers wait on the VLM
             os.killpg(proc.pid, signal.SIGINT)                      # what Ctrl-C in a terminal does

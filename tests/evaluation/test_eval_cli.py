@@ -17,7 +17,7 @@ def run(capsys, *argv):
 
 
 def test_eval_json_on_a_mask_dataset_with_the_question_field(capsys, tiny_bundle, mask_dataset, tmp_path):
-    code, out, err = run(capsys, "--dataset", f"mask:{mask_dataset}", "--model", tiny_bundle.path,
+    code, out, err = run(capsys, "--dataset", f"mask:{mask_dataset}", "--bundle", tiny_bundle.path,
                          "--baseline", "uniform", "--baseline", "empty-instruction", "--text-field", "question",
                          "--report", tmp_path / "r", "--json", "--bootstrap", 100, "--threads", 1)
     assert code == 0, err

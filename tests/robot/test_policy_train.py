@@ -18,6 +18,8 @@ from uad_lite.robot.policy.train import TrainConfig, load_checkpoint, train_poli
 
 TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
 INSERT_LOW, INSERT_HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
+# Long enough for the tiny policy's loss to settle: about 0.65 of its first value after 120 steps, 0.76 after 60.
+TINY_TRAINING = TrainConfig(steps=120, checkpoint_every=20, warmup=5, lr=2e-3)
 
 
 @pytest.fixture(scope="session")
@@ -34,7 +36,7 @@ def tiny_demos(tmp_path_factory):
 def tiny_checkpoint(tiny_demos, tmp_path_factory):
     path = tmp_path_factory.mktemp("policies") / "insert-oracle.pt"
     train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=path, model_config=TINY, progress=False,
-                 config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))
+                 config=TINY_TRAINING)
     return path
 
 
@@ -52,7 +54,7 @@ def test_demo_samples(tiny_demos):
 
 def test_training_reduces_the_loss(tiny_checkpoint):
     state = load_checkpoint(tiny_checkpoint)
-    assert state["complete"] and state["step"] == 60 and state["samples"] > 0
+    assert state["complete"] and state["step"] == TINY_TRAINING.steps and state["samples"] > 0
     losses = [h["loss"] for h in state["history"]]
     assert len(losses) == 6 and losses[-1] < 0.7 * losses[0]
 
@@ -149,16 +151,16 @@ def test_a_checkpoint_refuses_demonstrations_recorded_again(tiny_checkpoint, tin
     demos = tmp_path / "insert"
     shutil.copytree(tiny_demos, demos)
     assert train_policy("insert", "oracle", demos_dir=demos, checkpoint=tiny_checkpoint, progress=False,
-                        config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
+                        config=TINY_TRAINING)["complete"]
     record_demos("insert", demos, 2, camera_size=(32, 32), progress=False, balanced=True)  # episode 0 changes
     with pytest.raises(errors.ConfigError, match="other demonstrations"):
         train_policy("insert", "oracle", demos_dir=demos, checkpoint=tiny_checkpoint, progress=False,
-                     config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))
+                     config=TINY_TRAINING)
     state = load_checkpoint(tiny_checkpoint)
     del state["demos_digest"]  # a checkpoint from before the digest cannot tell: it is trusted
     torch.save(state, tmp_path / "old.pt")
     assert train_policy("insert", "oracle", demos_dir=demos, checkpoint=tmp_path / "old.pt", progress=False,
-                        config=TrainConfig(steps=60, checkpoint_every=10, warmup=5, lr=2e-3))["complete"]
+                        config=TINY_TRAINING)["complete"]
 
 
 def test_checkpoints_of_earlier_editions_load_or_are_refused_by_name(tiny_checkpoint, tiny_demos, tmp_path):

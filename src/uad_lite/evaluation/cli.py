@@ -1,6 +1,6 @@
 """``uad-lite eval``: score the model and its baselines on a benchmark, and write a report.
 
-    uad-lite eval --dataset mask:PATH [--model BUNDLE|none] [--baseline NAME ...] [--text-field FIELD]
+    uad-lite eval --dataset mask:PATH [--bundle BUNDLE|none] [--baseline NAME ...] [--text-field FIELD]
                   [--protocol mask|uad|locate] [--report DIR] [--json]
 """
 
@@ -19,8 +19,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="score the model beside its baselines on a benchmark (needs the eval extra)")
     p.add_argument("--dataset", required=True, metavar="KIND:PATH",
                    help="mask:FOLDER (images, masks, annotations.jsonl) or agd20k:FOLDER (AGD20K, or its Seen/Unseen)")
-    p.add_argument("--model", metavar="BUNDLE",
-                   help="bundle folder (default: the default bundle); 'none' runs the baselines alone")
+    p.add_argument("--bundle", "--model", dest="model", metavar="BUNDLE",
+                   help="bundle folder (default: the default bundle); 'none' runs the baselines alone "
+                        "(--model is the earlier name)")
     p.add_argument("--baseline", action="append", metavar="NAME",
                    help=f"a baseline to run beside the model, repeatable: {', '.join(BASELINES)}, or none "
                         "(default: every one that applies)")

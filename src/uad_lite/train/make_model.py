@@ -123,7 +123,7 @@ def _evaluate(work: Path, name: str, checkpoint: Path) -> None:
 
     bundle = work / f"{name}.bundle"
     steps = (["bundle", "build", "--checkpoint", str(checkpoint), "--out", str(bundle), "--no-int8", "--force"],
-             ["eval", "--dataset", f"mask:{checkpoint}.heldout", "--model", str(bundle), "--report",
+             ["eval", "--dataset", f"mask:{checkpoint}.heldout", "--bundle", str(bundle), "--report",
               str(work / f"{name}.report"), "--baseline", "saliency", "--figures", "12"])
     for argv in steps:
         if cli(argv) != 0:
