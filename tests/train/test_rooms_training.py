@@ -16,7 +16,7 @@ from uad_lite.annotate.room_dataset import RoomConfig, build_rooms
 from uad_lite.nn.head import HeadConfig
 from uad_lite.nn.model import ModelConfig
 from uad_lite.preprocess import Preprocess
-from uad_lite.train.cache import KINDRED, FeatureCache, kindred
+from uad_lite.train.cache import FeatureCache
 from uad_lite.train.data import SplitConfig, hold_out_phrasings
 from uad_lite.train.recipe import run
 from uad_lite.train.trainer import load_config, phrasing_table
@@ -29,16 +29,10 @@ TINY_MODEL = ModelConfig(head=HeadConfig(in_channels=DIM, lang_dim=LANG, filters
 def rooms(tmp_path_factory):
     root = tmp_path_factory.mktemp("rooms")
     assets = registry().create("source", "procedural", {"count": 3, "folder": str(root / "objects"),
-                                                        "categories": "mug,cup,bowl,cabinet,bottle,pan"}).assets()
+                                                        "categories": "mug,bowl,cabinet,bottle,pan,knife"}).assets()
     config = RoomConfig(rooms=8, views=2, size=(96, 128), objects=(3, 4), heldout_rooms=0.3, val_rooms=0.3,
                         novel_categories=0.2, min_pixels=4)
     return build_rooms(root / "rooms", assets, registry().create("vlm", "parts"), config, progress=False)
-
-
-def test_kindred_categories_are_never_each_others_negatives():
-    assert kindred({"cup", "apple"}) == {"cup", "mug", "glass", "wine glass", "apple"}
-    assert kindred({"apple"}) == {"apple"} and kindred(set()) == set()
-    assert all(len(group) >= 2 for group in KINDRED)
 
 
 def test_phrasings_held_out_keep_every_task_two_and_its_template():
@@ -63,12 +57,6 @@ def test_room_training_end_to_end(rooms, tmp_path, preset):
     assert filled.any(axis=1).all(), "every view asks at least its negatives"
     peaks = np.asarray(cache.targets, np.float32).max(axis=(2, 3))
     assert (peaks[filled] == 0).any() and (peaks[filled] > 0).any(), "positive and all-zero (absent) targets"
-    keys = sorted((c, p) for c, parts in rooms.tasks.items() for p, texts in parts.items() if texts)
-    for i in range(len(rooms)):
-        _, label, row = rooms.load(i)
-        shown = {rooms.objects[row["pieces"][k][0]]["category"] for k in np.unique(label) if k >= 0}
-        asked = [keys[t][0] for t, peak in zip(cache.slots[i], peaks[i]) if t >= 0 and peak == 0]
-        assert not set(asked) & kindred(shown), f"view {i} shows {shown} and asks for an absent {asked}"
     splits = json.loads((tmp_path / "ck.pt.splits.json").read_text())
     held = set(splits["novel_instructions"])
     assert bool(held) == (preset == "rooms-study")

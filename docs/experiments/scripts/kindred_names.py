@@ -1,6 +1,6 @@
-"""Rendered check of kindred names (``uad_lite.train.cache.KINDRED``): on a room cache's val views, each slot of a
-kindred category's part asked with its own phrasings and with each kindred category's phrasings of the same
-part (patch-level peak hit), and the map maximum on the absent-object slots.
+"""Rendered check of kindred names (categories people call by each other's names, KINDRED below): on a room
+cache's val views, each slot of a kindred category's part asked with its own phrasings and with each kindred
+category's phrasings of the same part (patch-level peak hit), and the map maximum on the absent-object slots.
 
     python docs/experiments/scripts/kindred_names.py CACHE CHECKPOINT...
 """
@@ -9,7 +9,10 @@ from pathlib import Path
 import numpy as np, torch
 from uad_lite.nn.head import FiLMHead
 from uad_lite.nn.model import load_checkpoint
-from uad_lite.train.cache import KINDRED, FeatureCache
+from uad_lite.train.cache import FeatureCache
+
+KINDRED = (frozenset({"cup", "mug", "glass", "wine glass"}), frozenset({"pan", "pot"}),
+           frozenset({"kettle", "teapot", "pitcher"}), frozenset({"cabinet", "drawer"}), frozenset({"spoon", "ladle"}))
 
 cache = FeatureCache(sys.argv[1])
 rooms = json.loads((Path(cache.meta["fingerprint"]["data"]) / "meta.json").read_text())

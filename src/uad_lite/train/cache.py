@@ -33,12 +33,7 @@ from ..errors import ConfigError
 from .composite import Backgrounds, ObjectView, SceneComposer, photometric
 from .targets import area_pool, process_targets
 
-CACHE_VERSION = 3          # 2: slots index tasks, each with its phrasings; 3: no negatives of kindred categories
-
-# Categories people call by each other's names (a cup is often "the mug", a drawer unit "the cabinet"): a view
-# that shows one of them never asks for another as an absent object, so no target teaches that a cup is not a mug.
-KINDRED = (frozenset({"cup", "mug", "glass", "wine glass"}), frozenset({"pan", "pot"}),
-           frozenset({"kettle", "teapot", "pitcher"}), frozenset({"cabinet", "drawer"}), frozenset({"spoon", "ladle"}))
+CACHE_VERSION = 2          # 2: slots index tasks, each with its phrasings
 
 
 @dataclass
@@ -213,12 +208,11 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
     """Cache every view of a room dataset (:class:`uad_lite.annotate.room_dataset.RoomDataset`).
 
     Each view is one scene: its slots are the (category, part) tasks it shows (at least the dataset's
-    `min_pixels`), then `negatives` tasks of categories it does not show (all-zero targets), none of them
-    :data:`KINDRED` to one it shows. A `paste` share of views has the room replaced by a texture background
-    (objects pasted on it), half are mirrored, a `photometric` share gets a camera's look (colour jitter,
-    blur, JPEG). Two targets are kept per slot, and training picks one (``TrainConfig.targets``): the part's
-    mask, and the paper's kind of map, the cosine similarity of every patch of the object to the part's mean
-    feature (<= 0.5 cut).
+    `min_pixels`), then `negatives` tasks of categories it does not show (all-zero targets). A `paste`
+    share of views has the room replaced by a texture background (objects pasted on it), half are
+    mirrored, a `photometric` share gets a camera's look (colour jitter, blur, JPEG). Two targets are
+    kept per slot, and training picks one (``TrainConfig.targets``): the part's mask, and the paper's kind
+    of map, the cosine similarity of every patch of the object to the part's mean feature (<= 0.5 cut).
     """
     from tqdm import tqdm
 
@@ -246,8 +240,7 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
             rgb = photometric(rgb, rng)
         present = [k for k, m in masks.items() if m.sum() >= min_pixels]
         rng.shuffle(present)
-        near = kindred(shown)
-        absent = [k for k in keys if k[0] not in near]
+        absent = [k for k in keys if k[0] not in shown]
         negatives = [absent[j] for j in rng.choice(len(absent), min(config.negatives, len(absent)), replace=False)]
         chosen = present[:config.slots - len(negatives)] + negatives
         feats = extract(rgb)
@@ -261,11 +254,6 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
         bar.update(1)
     bar.close()
     return writer.close()
-
-
-def kindred(categories: set[str]) -> set[str]:
-    """`categories` and every category of a :data:`KINDRED` group they meet."""
-    return set(categories).union(*(group for group in KINDRED if group & set(categories)))
 
 
 def _similarity_targets(feats: np.ndarray, masks: np.ndarray, label: np.ndarray, row: dict, chosen, rooms,
