@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np, torch
 from uad_lite.nn.head import FiLMHead
 from uad_lite.nn.model import load_checkpoint
+from uad_lite.runtime import sigmoid
 from uad_lite.train.cache import FeatureCache
 
 KINDRED = (frozenset({"cup", "mug", "glass", "wine glass"}), frozenset({"pan", "pot"}),
@@ -45,7 +46,7 @@ for i in cache.split("val"):
             for k, head in enumerate(heads):
                 with torch.no_grad():
                     logits = head(feats, torch.from_numpy(cache.embeddings[cache.tasks[t][:1]]))[0, 0].numpy()
-                absent[k].append(1 / (1 + np.exp(-logits.max())))
+                absent[k].append(float(sigmoid(logits.max())))
             continue
         others = [task_of[(c, part)] for g in KINDRED if category in g for c in sorted(g - {category}) if (c, part) in task_of]
         for k, head in enumerate(heads):
