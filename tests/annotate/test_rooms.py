@@ -23,7 +23,7 @@ def assets(tmp_path_factory):
 def test_a_rendered_room_labels_every_object_pixel_with_its_part(assets):
     rng = np.random.default_rng(0)
     objects = [load_pieces(a) for a in assets[::3]]
-    room = stage(objects, rng, {}, support="table")
+    room = stage(objects, rng, [], support="table")
     assert room.placed, "the objects fit on the table"
     with RoomRenderer(room, (120, 160), shadows=256) as renderer:
         eye, target, fovy = sample_camera(room, rng, anchor=0)

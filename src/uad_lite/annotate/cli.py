@@ -238,10 +238,10 @@ def _rooms(args) -> int:
     assets = [a for a in assets if a.kind == "meshes" and Path(a.model).suffix.lower() in MESH_SUFFIXES]
     if not assets:
         raise ConfigError("no mesh assets to stage (rooms take sources of mesh files: procedural, folder)")
-    from .rooms import room_textures
+    from .rooms import surface_textures
 
     dataset = build_rooms(args.out, assets, provider, RoomConfig(rooms=args.rooms, views=args.views, seed=args.seed),
-                          surfaces=room_textures(), progress=not args.no_progress)
+                          surfaces=list(surface_textures()), progress=not args.no_progress)
     print(f"{len(dataset)} views of {dataset.meta['rooms']} rooms ({len(dataset.objects)} objects) in {args.out}")
     return 0
 

@@ -22,7 +22,6 @@ import os
 import time
 from dataclasses import asdict, dataclass
 from functools import lru_cache
-from typing import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,7 @@ from .assets import Asset
 from .rooms import PLACEMENT, RoomObject, RoomRenderer, load_pieces, sample_camera, stage
 
 FORMAT = "uad-lite-rooms"
-FORMAT_VERSION = 2          # 2: rooms painted and textured like real ones, with diffuse indoor light
+FORMAT_VERSION = 1
 GROUPS = ("train", "heldout", "val")
 
 
@@ -159,7 +158,7 @@ class RoomDataset:
 
 
 def build_rooms(out: str | os.PathLike, assets: list[Asset], provider, config: RoomConfig = RoomConfig(),
-                surfaces: dict[str, Sequence[np.ndarray]] | None = None, progress: bool = True, log=print) -> RoomDataset:
+                surfaces: list[np.ndarray] | None = None, progress: bool = True, log=print) -> RoomDataset:
     """Render a room dataset (resuming a partial one). `provider` names each part's task phrasings
     (``provider.instructions(category, part)``: the ``parts`` provider does)."""
     from tqdm import tqdm
@@ -199,7 +198,7 @@ def build_rooms(out: str | os.PathLike, assets: list[Asset], provider, config: R
     else:
         meta = {**identity, "objects": {}, "tasks": {}, "rooms": len(plans), "done": 0, "seconds": 0.0}
         done = 0
-    surfaces = surfaces or {}
+    surfaces = surfaces or []
     clock = time.time()
     bar = tqdm(total=len(plans), initial=done, desc="rooms", unit="room", disable=not progress)
     for plan in plans[done:]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Sequence
 
 import numpy as np
 
@@ -127,67 +126,6 @@ def surface_textures(limit: int = 48, size: int = 128) -> tuple[np.ndarray, ...]
     return tuple(out)
 
 
-# Kinds of the packaged texture images, by words in their file names; the rest (labels, fabric, food)
-# only dress objects.
-TEXTURE_KINDS = {"wood": ("wood",), "stone": ("marble", "granite", "tile", "floor", "concrete"),
-                 "plaster": ("plaster", "brick"), "metal": ("metal", "steel")}
-# Paints of untextured surfaces, as (low, high) RGB: the muted colours rooms are painted in.
-PAINTS = {
-    "white": ((0.86, 0.86, 0.84), (0.97, 0.97, 0.96)),
-    "warm white": ((0.88, 0.84, 0.76), (0.97, 0.94, 0.88)),
-    "light grey": ((0.62, 0.63, 0.64), (0.82, 0.83, 0.84)),
-    "dark grey": ((0.18, 0.18, 0.19), (0.40, 0.40, 0.42)),
-    "black": ((0.04, 0.04, 0.04), (0.12, 0.12, 0.13)),
-    "beige": ((0.72, 0.64, 0.52), (0.86, 0.78, 0.66)),
-    "sage": ((0.62, 0.68, 0.58), (0.78, 0.82, 0.72)),
-    "pale blue": ((0.62, 0.70, 0.78), (0.80, 0.86, 0.92)),
-}
-# Each room surface's looks and their weights: a texture kind, a paint, or "any" (a random colour, kept for
-# variety). "side" is the side wall and the counter's plinth.
-SURFACE_LOOKS = {
-    "wall": {"plaster": 3, "white": 3, "warm white": 2, "light grey": 1, "sage": 1, "pale blue": 1, "beige": 1,
-             "stone": 0.5, "any": 1},
-    "side": {"plaster": 2, "white": 3, "warm white": 1, "light grey": 1, "wood": 1, "any": 1},
-    "floor": {"wood": 3, "stone": 3, "light grey": 1, "dark grey": 1, "beige": 0.5, "any": 1},
-    "support": {"wood": 4, "stone": 2, "white": 2, "light grey": 1, "dark grey": 1, "black": 0.5, "metal": 1,
-                "any": 1},
-}
-
-
-@lru_cache(maxsize=1)
-def room_textures(size: int = 128) -> dict[str, tuple[np.ndarray, ...]]:
-    """The packaged texture images of each kind in `TEXTURE_KINDS` (small), for floors, walls and supports."""
-    from PIL import Image
-
-    out: dict[str, list[np.ndarray]] = {kind: [] for kind in TEXTURE_KINDS}
-    for f in packaged_textures():
-        kind = next((k for k, words in TEXTURE_KINDS.items() if any(w in f.name.lower() for w in words)), None)
-        if kind is None:
-            continue
-        try:
-            with Image.open(f) as im:
-                out[kind].append(np.asarray(im.convert("RGB").resize((size, size), Image.BILINEAR)))
-        except OSError:
-            continue
-    return {kind: tuple(images) for kind, images in out.items() if images}
-
-
-def surface_look(rng: np.random.Generator, surface: str, textures: dict[str, Sequence[np.ndarray]]):
-    """(texture image or None, RGB) of a room `surface`, drawn from `SURFACE_LOOKS`."""
-    looks = {k: w for k, w in SURFACE_LOOKS[surface].items() if k in PAINTS or k == "any" or textures.get(k)}
-    names = list(looks)
-    weights = np.array([looks[k] for k in names], float)
-    look = names[rng.choice(len(names), p=weights / weights.sum())]
-    if look == "any":
-        return None, rng.uniform(0.15, 0.95, 3)
-    if look in PAINTS:
-        lo, hi = (np.asarray(c) for c in PAINTS[look])
-        return None, lo + rng.random(3) * (hi - lo)
-    images = textures[look]
-    tint = rng.uniform(0.8, 1.0) * (1 + rng.uniform(-0.06, 0.06, 3))     # near white: the image keeps its colour
-    return images[rng.integers(len(images))], np.clip(tint, 0, 1)
-
-
 # -- staging ---------------------------------------------------------------------------------------
 
 @dataclass
@@ -205,16 +143,16 @@ class Room:
     top: float                              # height of the support's surface
     area: tuple[float, float, float, float]  # x0, x1, y0, y1 of the surface the objects stand on
     placed: list[Placed] = field(default_factory=list)
-    textures: dict[str, np.ndarray | None] = field(default_factory=dict)
-    colours: dict[str, np.ndarray] = field(default_factory=dict)   # a paint, or a texture's tint
+    textures: dict[str, np.ndarray] = field(default_factory=dict)
+    colours: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def stage(objects: list[RoomObject], rng: np.random.Generator, surfaces: dict[str, Sequence[np.ndarray]],
+def stage(objects: list[RoomObject], rng: np.random.Generator, surfaces: list[np.ndarray],
           support: str | None = None) -> Room:
     """Place `objects` in a new room on a random support; objects that do not fit are left out.
 
-    The back wall is the plane x = 0 and the room opens toward +x; `surfaces` are texture images by kind
-    (:func:`room_textures`) for the floor, walls and support (paints where a kind is missing).
+    The back wall is the plane x = 0 and the room opens toward +x; `surfaces` are texture images for
+    the floor, walls and support (random colours where empty).
     """
     support = support or SUPPORTS[rng.integers(len(SUPPORTS))]
     depth = float(rng.uniform(0.5, 0.9))
@@ -224,7 +162,9 @@ def stage(objects: list[RoomObject], rng: np.random.Generator, surfaces: dict[st
     x0 = 0.08 if support != "table" else float(rng.uniform(0.3, 0.8))
     room = Room(support, float(top), (x0, x0 + depth, -width / 2, width / 2))
     for name in ("floor", "wall", "support", "side"):
-        room.textures[name], room.colours[name] = surface_look(rng, name, surfaces)
+        if surfaces and rng.random() < 0.75:
+            room.textures[name] = surfaces[rng.integers(len(surfaces))]
+        room.colours[name] = rng.uniform(0.15, 0.95, 3) * (1.0 if rng.random() < 0.7 else rng.uniform(0.6, 1.0))
     occupied: list[tuple[float, float, float]] = []
     furniture = [o for o in objects if PLACEMENT.get(o.category) == "wall"]
     small = [o for o in objects if o not in furniture]
@@ -361,9 +301,11 @@ class RoomRenderer:
         room = self.room
         geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(size), pos=list(pos))
         geom.contype = geom.conaffinity = 0
-        if room.textures.get(key) is not None:
+        if key in room.textures:
             geom.material = self._texture(spec, room.textures[key], (2.0, 2.0), name=name)
-        geom.rgba = [*room.colours[key], 1.0]
+            geom.rgba = [*np.clip(room.colours[key] * 0.5 + 0.6, 0, 1), 1.0]
+        else:
+            geom.rgba = [*room.colours[key], 1.0]
 
     def _room_geoms(self, spec) -> None:
         room, w = self.room, spec.worldbody
@@ -429,11 +371,6 @@ class RoomRenderer:
         fill = spec.worldbody.add_light(type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=[-0.3, 0.4, -1.0],
                                         castshadow=False)
         fill.diffuse = [rng.uniform(0.15, 0.35)] * 3
-        # indoor light is mostly diffuse: ceiling lights and windows; its level varies from room to room
-        spec.visual.headlight.ambient = [rng.uniform(0.2, 0.4)] * 3
-        ceiling = spec.worldbody.add_light(type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                                           dir=[rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), -1.0], castshadow=False)
-        ceiling.diffuse = [rng.uniform(0.0, 0.25)] * 3
 
     def render(self, eye, target, fovy: float = 55.0) -> RoomView:
         """One view from `eye` looking at `target` (world frame)."""

@@ -78,7 +78,7 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
         views: int = 6, epochs: int | None = None, data_only: bool = False, evaluate: bool = True) -> None:
     from ..annotate.registry import registry
     from ..annotate.room_dataset import RoomConfig, RoomDataset, build_rooms
-    from ..annotate.rooms import room_textures
+    from ..annotate.rooms import surface_textures
     from ..nn.model import load_checkpoint, save_head_folder
     from .recipe import room_cache, run_rooms
     from .trainer import load_config
@@ -90,7 +90,7 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
     assets = stages.run("generate", source.assets)
     data = work / "rooms"
     stages.run("rooms", lambda: build_rooms(data, assets, reg.create("vlm", "parts"), RoomConfig(rooms=rooms, views=views),
-                                            surfaces=room_textures()))
+                                            surfaces=list(surface_textures())))
     cache = work / "features"
     stages.run("cache", lambda: room_cache(RoomDataset(data), load_config(None, "rooms"), cache))
     if data_only:
