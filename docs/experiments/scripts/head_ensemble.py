@@ -1,9 +1,9 @@
-"""Query-time experiment: the mean of several heads' maps on one backbone pass.
+"""Query-time experiment: the mean of several heads' maps.
 
     python docs/experiments/scripts/head_ensemble.py DATASET FIELD SPLIT BUNDLE [BUNDLE ...]
 
-Features come from the first bundle's backbone (the heads were trained on the same DINOv2 ViT-S/14 features);
-each bundle's head and text encoder give a probability map, and "mean" averages them. SPLIT keeps the items of
+Each bundle gives a probability map (the heads were trained on the same DINOv2 ViT-S/14 features, so in a
+runtime one backbone pass would serve them all), and "mean" averages them. SPLIT keeps the items of
 one split (e.g. `train` of a rendered held-out set: views of validation rooms), `all` keeps every item.
 Prints AUC / peak hit / top-1 % per head and for the mean.
 """
@@ -13,7 +13,7 @@ from PIL import Image
 import uad_lite
 from uad_lite import metrics
 from uad_lite.evaluation.datasets import MaskDataset
-from uad_lite.runtime import ImageFeatures, sigmoid, upsample_bilinear
+from uad_lite.runtime import sigmoid, upsample_bilinear
 
 root, field, split, *bundles = sys.argv[1:]
 dataset = MaskDataset(root, field)
@@ -29,9 +29,7 @@ for item in dataset.items:
         continue
     if item.image != last:
         rgb = np.asarray(Image.open(item.image).convert("RGB"))
-        base, last = models[0].features(rgb), item.image
-        # each head's own first layer on the shared backbone features
-        feats = [ImageFeatures(rgb, base.features, m._stem.run(None, {"features": base.features})[0]) for m in models]
+        feats, last = [m.features(rgb) for m in models], item.image
     probs = [sigmoid(m.logits(f, m.embed([item.text]))[0]) for m, f in zip(models, feats)]
     h, w = mask.shape
     for name, g in zip(names, probs + [np.mean(probs, 0)]):
