@@ -5,7 +5,7 @@ heldout views (patch level) and its maps on a real-photo mask dataset.
         --photos ../shared/eval/roboafford-dev --out RUNS/sweep
 
 Override keys: any TrainConfig field, "preset", "kernels"/"filters"/"normalize" (the head), "upto" (the first N
-scenes only). The backbone (and so the photos' features) is the one the cache was built with.
+scenes only). The backbone and its input size (and so the photos' features) are the ones the cache was built with.
 Results are appended to OUT/results.jsonl; OUT/NAME.pt is reused when it exists.
 """
 import json, sys, time
@@ -17,15 +17,16 @@ from uad_lite.train.trainer import load_config, train, phrasing_table, _batch
 from uad_lite import metrics
 from uad_lite.runtime import load, upsample_bilinear, sigmoid
 
-def dev_features(root: Path, cache_path: Path, backbone: dict):
-    """The photos' features from `backbone` (the default bundle's, or torch's for another config), kept in
+def dev_features(root: Path, cache_path: Path, features: dict):
+    """The photos' features from the cache's `features` fingerprint (backbone and preprocessing: the default
+    bundle's, or torch's for another config), kept in
     `cache_path`."""
     if cache_path.exists():
         d = np.load(cache_path, allow_pickle=False)
         return {k: d[k] for k in d.files}
     from uad_lite.train.recipe import _models
     cfg = load_config(None, "rooms")
-    extract = _models(replace(cfg, model=replace(cfg.model, backbone=backbone)), None, None)[0]
+    extract = _models(replace(cfg, model=model_of(cfg.model, features)), None, None)[0]
     rows = [json.loads(l) for l in (root / "annotations.jsonl").read_text().splitlines()]
     out = {}
     from PIL import Image
@@ -35,8 +36,13 @@ def dev_features(root: Path, cache_path: Path, backbone: dict):
     np.savez(cache_path, **out)
     return out
 
-def score_dev(head, text, root: Path, cache_path: Path, backbone: dict, fields=("instruction", "question")):
-    d = dev_features(root, cache_path, backbone)
+def model_of(model, features: dict):
+    """`model` with the backbone and preprocessing of a cache's features fingerprint."""
+    from uad_lite.preprocess import Preprocess
+    return replace(model, backbone=features["backbone"], preprocess=Preprocess.from_dict(features["preprocess"]))
+
+def score_dev(head, text, root: Path, cache_path: Path, features: dict, fields=("instruction", "question")):
+    d = dev_features(root, cache_path, features)
     rows = [json.loads(l) for l in (root / "annotations.jsonl").read_text().splitlines()]
     res = {}
     for field in fields:
@@ -83,8 +89,10 @@ if __name__ == "__main__":
         cfg = replace(cfg, model=replace(cfg.model, head=replace(cfg.model.head, **head)))
     overrides.update(head)
     cache = FeatureCache(cache_dir)
-    backbone = cache.meta["fingerprint"]["features"]["backbone"]
-    cfg = replace(cfg, model=replace(cfg.model, backbone=backbone))
+    features = cache.meta["fingerprint"]["features"]
+    backbone = features["backbone"]
+    cfg = replace(cfg, model=model_of(cfg.model, features))
+    side = cfg.model.preprocess.max_side
     if upto:
         cache.scenes = cache.scenes[:upto]
     t = time.time()
@@ -99,8 +107,8 @@ if __name__ == "__main__":
     text = load_text_encoder(**cfg.model.text_encoder)
     out = {"name": name, "overrides": {**overrides, "upto": upto}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
            "heldout_peak": score_val(head, cache, ("heldout",)) if not set(cfg.train_groups) >= {"heldout"} else None,
-           "dev": score_dev(head, text, args.photos, args.out / f"photo_features{backbone.get('layer', '')}.npz",
-                            backbone), "loss": ck.meta["history"][-1]["train_loss"]}
+           "dev": score_dev(head, text, args.photos, args.out / f"photo_features{backbone.get('layer', '')}{'' if side == 448 else f'_{side}'}.npz",
+                            features), "loss": ck.meta["history"][-1]["train_loss"]}
     print(json.dumps(out))
     with open(args.out / "results.jsonl", "a") as f:
         f.write(json.dumps(out) + "\n")
