@@ -15,6 +15,7 @@ import numpy as np, torch
 from uad_lite.train.cache import FeatureCache
 from uad_lite.train.trainer import load_config, train, phrasing_table, _batch
 from uad_lite import metrics
+from uad_lite.preprocess import Preprocess
 from uad_lite.runtime import load, upsample_bilinear, sigmoid
 
 def dev_features(root: Path, cache_path: Path, features: dict):
@@ -38,7 +39,6 @@ def dev_features(root: Path, cache_path: Path, features: dict):
 
 def model_of(model, features: dict):
     """`model` with the backbone and preprocessing of a cache's features fingerprint."""
-    from uad_lite.preprocess import Preprocess
     return replace(model, backbone=features["backbone"], preprocess=Preprocess.from_dict(features["preprocess"]))
 
 def score_dev(head, text, root: Path, cache_path: Path, features: dict, fields=("instruction", "question")):
@@ -92,7 +92,6 @@ if __name__ == "__main__":
     features = cache.meta["fingerprint"]["features"]
     backbone = features["backbone"]
     cfg = replace(cfg, model=model_of(cfg.model, features))
-    side = cfg.model.preprocess.max_side
     if upto:
         cache.scenes = cache.scenes[:upto]
     t = time.time()
@@ -107,7 +106,7 @@ if __name__ == "__main__":
     text = load_text_encoder(**cfg.model.text_encoder)
     out = {"name": name, "overrides": {**overrides, "upto": upto}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
            "heldout_peak": score_val(head, cache, ("heldout",)) if not set(cfg.train_groups) >= {"heldout"} else None,
-           "dev": score_dev(head, text, args.photos, args.out / f"photo_features{backbone.get('layer', '')}{'' if side == 448 else f'_{side}'}.npz",
+           "dev": score_dev(head, text, args.photos, args.out / f"photo_features{backbone.get('layer', '')}_{cfg.model.preprocess.max_side}.npz",
                             features), "loss": ck.meta["history"][-1]["train_loss"]}
     print(json.dumps(out))
     with open(args.out / "results.jsonl", "a") as f:
