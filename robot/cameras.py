@@ -13,10 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import errors
+from ..lift import depth_to_points
 from .geometry import look_at, quat_wxyz
 from .panda import VISUAL_GROUP
 
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])  # MuJoCo cameras look along -z with y up
+PIXEL_CENTER = 0.5  # where `intrinsics` puts the centre of pixel (col, row): at (col + 0.5, row + 0.5)
 
 
 @dataclass(frozen=True)
@@ -61,13 +63,12 @@ def intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
 
 
 def depth_to_world(depth: np.ndarray, K: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:
-    """World coordinates (H x W x 3) of every pixel of a depth image (metres along the optical axis)."""
-    h, w = depth.shape
-    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    x = (u - K[0, 2]) / K[0, 0] * depth
-    y = (v - K[1, 2]) / K[1, 1] * depth
-    cam = np.stack([x, y, depth], axis=-1)
-    return (cam @ camera_to_world[:3, :3].T + camera_to_world[:3, 3]).astype(np.float32)
+    """World coordinates (H x W x 3 float32) of every pixel of a depth image of these cameras (metres along the
+    optical axis; 0 where nothing was hit, and there the point is 0 too): `uad_lite.depth_to_points` with
+    these cameras' pixel centres."""
+    xyz = depth_to_points(depth, K, camera_to_world, pixel_center=PIXEL_CENTER)
+    xyz[np.isnan(xyz[..., 0])] = 0.0
+    return xyz
 
 
 def project(points: np.ndarray, K: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:

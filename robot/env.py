@@ -292,7 +292,6 @@ class PandaTaskEnv(gym.Env):
                 depth = rig.depth(self.data, n)
                 depth[depth >= far] = 0.0  # no surface (background): no return, as a depth camera reports it
                 xyz = cam.depth_to_world(depth, rig.K[n], rig.extrinsics(self.data, n))
-                xyz[depth == 0] = 0.0
                 views[n] = {"rgb": rig.rgb(self.data, n), "depth": depth, "xyz": xyz}
                 if self.with_part_masks or self.with_robot_masks:
                     ids = rig.geom_ids(self.data, n)

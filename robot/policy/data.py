@@ -85,7 +85,6 @@ def episode_geometry(d, low, high) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     geoms, valids, points = [], [], []
     for k in range(len(depth)):
         xyz = np.stack([depth_to_world(depth[k, v], K[v], T[v]) for v in range(len(K))])
-        xyz[depth[k] == 0] = 0.0
         geom, valid = geometry_channels(depth[k], xyz, low, high)
         geoms.append(geom)
         valids.append(valid)

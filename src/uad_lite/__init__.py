@@ -10,6 +10,7 @@ The runtime needs only onnxruntime, numpy, pillow and tokenizers; torch is used 
 from . import errors
 from .bundle import Bundle, default_bundle_path
 from .image import load_image
+from .lift import LiftedMap, Target, camera_matrix, depth_to_points, lift
 from .maps import AffordanceMap
 from .preprocess import Preprocess
 from .runtime import Affordance, ImageFeatures, Model, load
@@ -17,6 +18,6 @@ from .runtime import Affordance, ImageFeatures, Model, load
 __version__ = "0.1.0"
 
 __all__ = [
-    "Affordance", "AffordanceMap", "Bundle", "ImageFeatures", "Model", "Preprocess",
-    "default_bundle_path", "errors", "load", "load_image", "__version__",
+    "Affordance", "AffordanceMap", "Bundle", "ImageFeatures", "LiftedMap", "Model", "Preprocess", "Target",
+    "camera_matrix", "default_bundle_path", "depth_to_points", "errors", "lift", "load", "load_image", "__version__",
 ]

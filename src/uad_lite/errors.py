@@ -46,3 +46,8 @@ class MetricError(UADError, ValueError):
 
 class AssetError(UADError):
     """A 3D asset's model or meshes cannot be loaded, or it has nothing visible to render."""
+
+
+class DepthError(ImageError):
+    """A depth image is not an H x W array of numbers, is not aligned with its map, or has no valid depth where
+    it is needed."""
