@@ -134,3 +134,31 @@ def test_bad_files(tmp_path):
     (tmp_path / "empty.png").write_bytes(b"")
     with pytest.raises(ImageError):
         load_image(tmp_path / "empty.png")
+
+
+@pytest.mark.parametrize("kind", ["I;16", "F"])
+def test_deep_and_float_images_are_converted_a_band_at_a_time(tmp_path, kind):
+    """A 16-bit PNG and a float TIFF need no float64 copy of the whole image: numpy's peak stays near the
+    output's own size (3 bytes a pixel), not many times the input's."""
+    import tracemalloc
+
+    side = 1500
+    ramp = np.linspace(0, 1, side * side, dtype=np.float32).reshape(side, side)
+    path = tmp_path / ("deep.png" if kind == "I;16" else "float.tif")
+    Image.fromarray((ramp * 65535).astype(np.uint16) if kind == "I;16" else ramp).save(path)
+    tracemalloc.start()
+    try:
+        out = load_image(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert out.shape == (side, side, 3) and out[0, 0, 0] == 0 and out[-1, -1, 0] == 255
+    assert peak < 1.5 * out.nbytes, peak / out.nbytes
+
+
+def test_a_fifo_is_refused_not_waited_on(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "pipe.png")
+    with pytest.raises(ImageError, match="not a regular file"):
+        load_image(tmp_path / "pipe.png")

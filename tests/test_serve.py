@@ -96,11 +96,10 @@ def test_an_image_is_set_once_and_queried_many_times_like_the_library(model):
         assert set(plain["maps"][0]) == {"instruction", "peak", "max", "mean"}
 
         path = f"/api/images/{first['image']}/map"
-        status, npy = client.call("GET", f"{path}.npy?instruction=handle%20of%20the%20cup%20--%20region%20to"
-                                         "%20grasp%20and%20lift")
+        status, npy = client.call("POST", f"{path}.npy", json.dumps({"instruction": HANDLE}), "application/json")
         assert status == 200
         np.testing.assert_array_equal(np.load(io.BytesIO(npy)), expected[0].array)
-        status, png = client.call("GET", f"{path}.png?instruction={HANDLE.replace(' ', '+')}")
+        status, png = client.call("POST", f"{path}.png", json.dumps({"instruction": HANDLE}), "application/json")
         np.testing.assert_array_equal(np.asarray(Image.open(io.BytesIO(png))), np.asarray(expected[0].overlay()))
         status, page = client.call("GET", "/")
         assert status == 200 and b"uad-lite" in page
@@ -158,7 +157,9 @@ def test_bad_requests_get_a_one_line_error_and_the_server_keeps_serving(model):
         one_line_error(client.call("POST", path, b"{nope", "application/json"), 400, "not valid JSON")
         one_line_error(client.call("POST", path, b"[1]", "application/json"), 400, "must be a JSON object")
         one_line_error(client.call("POST", path, b"{}", "text/plain"), 415, "application/json")
-        one_line_error(client.call("GET", f"/api/images/{image}/map.npy"), 400, "instruction is empty")
+        one_line_error(client.call("POST", f"/api/images/{image}/map.npy", b"{}", "application/json"), 400,
+                       "instruction is empty")
+        one_line_error(client.call("GET", f"/api/images/{image}/map.npy?instruction=x"), 405, "no GET")
         one_line_error(client.call("GET", "/nowhere"), 404, "no GET /nowhere")
         one_line_error(client.call("GET", "/api/images"), 405, "no GET /api/images")
         one_line_error(client.call("GET", "/examples/nothing.png"), 404, "no example named")

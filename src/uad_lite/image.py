@@ -20,6 +20,9 @@ MAX_PIXELS = 120_000_000
 # Pillow warns above this many pixels (an error while uad-lite opens a file) and refuses twice as many.
 Image.MAX_IMAGE_PIXELS = MAX_PIXELS
 BAND_PIXELS = 1 << 18   # huge images are converted, blended and resized this many pixels at a time
+# The file formats read: each one's header gives the size before any pixel is decoded (a container such
+# as ICO or PSD may decode a whole embedded image while it is opened, before its size can be checked).
+FORMATS = ("PNG", "JPEG", "WEBP", "GIF", "BMP", "TIFF", "PPM")
 
 
 def load_image(image: ImageLike) -> np.ndarray:
@@ -53,11 +56,13 @@ def _open(path: Path) -> Image.Image:
         raise ImageError(f"image not found: {path}")
     if path.is_dir():
         raise ImageError(f"image path is a directory: {path}")
+    if not path.is_file():  # a FIFO or a device would block the read, or never end
+        raise ImageError(f"image path is not a regular file: {path}")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # Pillow's notes on damaged files: the file loads, or it raises
             warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(path) as im:        # reads the header: the size is checked before anything is decoded
+            with Image.open(path, formats=FORMATS) as im:  # reads the header: the size is checked before decoding
                 check_size(*im.size)
                 im.load()
                 return im
@@ -72,18 +77,29 @@ def _from_pil(im: Image.Image) -> np.ndarray:
     check_size(im.width, im.height)
     if im.getexif().get(ExifTags.Base.Orientation, 1) != 1:
         im = ImageOps.exif_transpose(im)
-    if im.mode.startswith("I"):
-        # 16-bit files arrive as I;16* or as I (32-bit) holding 0..65535: scale to 8 bits.
-        arr = np.asarray(im).astype(np.int64)
-        in_16_bits = arr.min() >= 0 and arr.max() <= 65535
-        return _from_array(arr.astype(np.uint16) if in_16_bits else _minmax_u8(arr))
-    if im.mode == "F":
-        return _from_array(_minmax_u8(np.asarray(im)))
+    convert = _one_channel_to_u8(im) if im.mode.startswith(("I", "F")) else lambda band: np.asarray(_rgb(band))
     out = np.empty((im.height, im.width, 3), np.uint8)
     rows = max(1, BAND_PIXELS // im.width)
     for top in range(0, im.height, rows):  # a band at a time: a huge image is never held twice over
-        out[top:top + rows] = np.asarray(_rgb(im.crop((0, top, im.width, min(top + rows, im.height)))))
+        out[top:top + rows] = convert(im.crop((0, top, im.width, min(top + rows, im.height))))
     return out
+
+
+def _one_channel_to_u8(im: Image.Image):
+    """A band converter of a 16-bit, 32-bit or float image to gray RGB: 16-bit files (I;16*, or I holding
+    0..65535) keep their high byte, anything else is scaled from its minimum to its maximum."""
+    lo, hi = im.getextrema()
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ImageError("the image holds NaN or infinite values")
+    if im.mode.startswith("I") and lo >= 0 and hi <= 65535:
+        def gray(band):
+            return (np.asarray(band).astype(np.uint16) >> 8).astype(np.uint8)
+    else:
+        scale = 255.0 / (hi - lo) if hi > lo else 0.0
+
+        def gray(band):
+            return ((np.asarray(band, np.float32) - np.float32(lo)) * np.float32(scale) + 0.5).astype(np.uint8)
+    return lambda band: np.repeat(gray(band)[:, :, None], 3, axis=2)
 
 
 def _rgb(im: Image.Image) -> Image.Image:
@@ -95,12 +111,6 @@ def _rgb(im: Image.Image) -> Image.Image:
         background = Image.new("RGBA", im.size, (255, 255, 255, 255))
         im = Image.alpha_composite(background, im)
     return im if im.mode == "RGB" else im.convert("RGB")
-
-
-def _minmax_u8(arr: np.ndarray) -> np.ndarray:
-    arr = arr.astype(np.float64)
-    lo, hi = float(np.nanmin(arr)), float(np.nanmax(arr))
-    return ((arr - lo) / (hi - lo) * 255.0 + 0.5).astype(np.uint8) if hi > lo else np.zeros(arr.shape, np.uint8)
 
 
 def _from_array(arr: np.ndarray) -> np.ndarray:

@@ -9,6 +9,10 @@ import numpy as np
 
 from .errors import BundleError, ConfigError, InstructionError, ProviderError
 
+# The longest instruction taken, in characters: far above any text encoder's token limit (256 tokens), and
+# a bound on what a caller can make the encoder and its cache hold (one long "word" is a single token).
+MAX_INSTRUCTION_CHARS = 2000
+
 
 def check_instruction(text) -> str:
     """Return `text` stripped, or raise :class:`InstructionError` unless it is a non-empty string of text
@@ -23,6 +27,9 @@ def check_instruction(text) -> str:
     stripped = text.strip()
     if not stripped:
         raise InstructionError("the instruction is empty or whitespace only")
+    if len(stripped) > MAX_INSTRUCTION_CHARS:
+        raise InstructionError(f"the instruction has {len(stripped):,} characters, above the limit of "
+                               f"{MAX_INSTRUCTION_CHARS:,}; shorten it")
     return stripped
 
 

@@ -30,7 +30,7 @@ from PIL import Image, ImageOps, UnidentifiedImageError
 
 from ..assets import EXAMPLES
 from ..errors import ImageError, UADError
-from ..image import load_image
+from ..image import FORMATS, load_image
 from ..maps import AffordanceMap
 from ..runtime import ImageFeatures, Model
 from ..text import check_instructions
@@ -41,6 +41,8 @@ WORKING_SIDE = 1280
 EXAMPLE_FILES = {path.stem: path for path in EXAMPLES}
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 DISCARD_BYTES = 200_000_000  # a refused body up to this size is read (and dropped) before the answer
+# Cross-origin requests are refused: a page elsewhere must not make this server compute (or learn what it has).
+SAME_ORIGIN_FETCH = frozenset({"same-origin", "none"})
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,10 @@ class Limits:
     cache_images: int = 8
     max_instructions: int = 16
     max_json_bytes: int = 64_000
+    max_connections: int = 32      # connections served at once (one thread each); more are answered 503
+    max_decoding: int = 2          # uploads decoded and run through the backbone at once (bounds the memory)
+    read_seconds: float = 30.0     # the most a request (line, headers and body) may take to arrive
+    idle_seconds: float = 15.0     # the longest wait on a silent connection, or to write an answer
 
 
 class RequestError(UADError):
@@ -98,7 +104,7 @@ class FeatureCache:
 def decode_upload(data: bytes, max_pixels: int) -> np.ndarray:
     """The uploaded bytes as an H x W x 3 uint8 array, refused above `max_pixels` before decoding."""
     try:
-        with Image.open(io.BytesIO(data)) as im:
+        with Image.open(io.BytesIO(data), formats=FORMATS) as im:
             if im.width * im.height > max_pixels:
                 raise RequestError(413, f"the image is {im.width}x{im.height}, above the cap of "
                                         f"{max_pixels / 1e6:g} megapixels")
@@ -155,6 +161,7 @@ class Demo:
         self.model = model
         self.limits = limits
         self.cache = FeatureCache(model, limits.cache_images)
+        self._decoding = threading.BoundedSemaphore(limits.max_decoding)
 
     def counters(self) -> dict:
         return {"backbone_passes": self.cache.backbone_passes, "images_cached": len(self.cache)}
@@ -169,7 +176,8 @@ class Demo:
         feats = self.cache.lookup(image_id)
         cached = feats is not None
         if not cached:
-            feats = self.cache.add(image_id, shrink(decode_upload(data, self.limits.max_pixels)))
+            with self._decoding:
+                feats = self.cache.add(image_id, shrink(decode_upload(data, self.limits.max_pixels)))
         h, w = feats.image.shape[:2]
         return {"image": image_id, "width": w, "height": h, "cached": cached, **self.counters()}
 
@@ -219,6 +227,16 @@ class Handler(BaseHTTPRequestHandler):
 
     server: "DemoServer"
     protocol_version = "HTTP/1.1"
+    deadline = 0.0  # time.monotonic() by which the request being read must have arrived
+
+    def setup(self):
+        self.timeout = self.server.demo.limits.idle_seconds  # every socket operation's limit
+        super().setup()
+        self.rfile = io.BufferedReader(_DeadlineReader(self))
+
+    def handle_one_request(self):
+        self.deadline = time.monotonic() + self.server.demo.limits.read_seconds
+        super().handle_one_request()
 
     def do_GET(self):  # noqa: N802 (http.server's naming)
         self._dispatch("GET")
@@ -231,6 +249,8 @@ class Handler(BaseHTTPRequestHandler):
         self._body_unread = method == "POST"
         try:
             self._check_host()
+            if url.path.startswith("/api/"):
+                self._check_origin()
             for route_method, pattern, action in ROUTES:
                 match = pattern.fullmatch(url.path)
                 if match and route_method == method:
@@ -243,6 +263,9 @@ class Handler(BaseHTTPRequestHandler):
             self._error(400, str(e))
         except (BrokenPipeError, ConnectionResetError):
             self.close_connection = True  # the client went away
+        except TimeoutError:
+            self._body_unread = False
+            self._error(408, f"the request did not arrive within {self.server.demo.limits.read_seconds:g} s")
         except Exception as e:  # a bug: say so in one line, keep serving, log the traceback
             traceback.print_exc(file=sys.stderr)
             self._error(500, f"internal error: {type(e).__name__}: {e}")
@@ -256,11 +279,19 @@ class Handler(BaseHTTPRequestHandler):
         if not is_loopback(name):
             raise RequestError(403, f"this server answers requests for localhost only, not {host!r}")
 
+    def _check_origin(self) -> None:
+        """Refuse what a page of another site sends (a link, an ``<img>``, a form): it must not make the
+        server compute, nor learn which images it holds. Browsers name the sender in ``Sec-Fetch-Site``
+        and, for most requests, ``Origin``."""
+        site, origin = self.headers.get("Sec-Fetch-Site"), self.headers.get("Origin")
+        if (site is not None and site.strip().lower() not in SAME_ORIGIN_FETCH) or (
+                origin is not None and urlsplit(origin).netloc != self.headers.get("Host", "")):
+            raise RequestError(403, "this server answers its own page only, not requests sent by another site")
+
     def _body(self, limit: int, what: str, content_types: tuple[str, ...]) -> bytes:
-        try:
-            length = int(self.headers["Content-Length"])
-        except (KeyError, TypeError, ValueError):
-            raise RequestError(411, "the request needs a Content-Length") from None
+        length = self._content_length()
+        if length is None:
+            raise RequestError(411, "the request needs a Content-Length (a whole number of bytes)")
         content_type = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
         if not any(content_type == t or (t.endswith("/") and content_type.startswith(t)) for t in content_types):
             named = " or ".join(t + "*" if t.endswith("/") else t for t in content_types)
@@ -268,14 +299,19 @@ class Handler(BaseHTTPRequestHandler):
         if length > limit:
             raise RequestError(413, f"{what} is {length:,} bytes, above the limit of {limit:,} bytes")
         self._body_unread = False
-        return self.rfile.read(length)
+        data = self.rfile.read(length)
+        if len(data) != length:
+            raise RequestError(400, f"{what} ended after {len(data):,} of its {length:,} bytes")
+        return data
+
+    def _content_length(self) -> int | None:
+        """The request's Content-Length: digits only (no sign, no spaces inside), else None."""
+        value = (self.headers.get("Content-Length") or "").strip()
+        return int(value) if value.isascii() and value.isdigit() else None
 
     def _discard_body(self) -> None:
         """Read and drop a refused request's body (up to DISCARD_BYTES), so that the client reads the answer."""
-        try:
-            left = int(self.headers.get("Content-Length", 0))
-        except ValueError:
-            return
+        left = self._content_length() or 0
         left = left if left <= DISCARD_BYTES else 0
         while left > 0:
             chunk = self.rfile.read(min(left, 1 << 20))
@@ -289,11 +325,14 @@ class Handler(BaseHTTPRequestHandler):
             body = json.loads(raw)
         except (ValueError, UnicodeDecodeError) as e:
             raise RequestError(400, f"the query is not valid JSON: {e}") from None
+        except RecursionError:
+            raise RequestError(400, "the query is nested too deeply") from None
         if not isinstance(body, dict):
             raise RequestError(400, "the query must be a JSON object")
         return body
 
     def _send(self, status: int, body: bytes, content_type: str, headers: dict | None = None) -> None:
+        self.connection.settimeout(self.timeout)  # reading may have left a shorter one
         self.send_response(status)
         self.send_header("Content-Type", content_type)
         self.send_header("Content-Length", str(len(body)))
@@ -304,7 +343,10 @@ class Handler(BaseHTTPRequestHandler):
         if self.close_connection:
             self.send_header("Connection", "close")
         self.end_headers()
-        self.wfile.write(body)
+        try:
+            self.wfile.write(body)
+        except (BrokenPipeError, ConnectionResetError):
+            self.close_connection = True  # the client went away
 
     def _json(self, payload: dict, status: int = 200) -> None:
         self._send(status, json.dumps(payload).encode(), "application/json")
@@ -342,7 +384,7 @@ class Handler(BaseHTTPRequestHandler):
         self._json(self.server.demo.query(image_id, body.get("instructions"), png=bool(body.get("png"))))
 
     def download(self, params, image_id, kind):
-        (m,) = self.server.demo.maps(image_id, params.get("instruction", [""])[:1])
+        (m,) = self.server.demo.maps(image_id, [self._json_body().get("instruction", "")])
         content_type, encode = DOWNLOADS[kind]
         self._send(200, encode(m), content_type, {"Content-Disposition": f'attachment; filename="map.{kind}"'})
 
@@ -354,8 +396,26 @@ ROUTES = tuple((method, re.compile(pattern), action) for method, pattern, action
     ("GET", r"/examples/(?P<name>[a-z0-9_-]+)\.png", Handler.example),
     ("POST", r"/api/images", Handler.set_image),
     ("POST", rf"/api/images/{IMAGE_ID}/query", Handler.query),
-    ("GET", rf"/api/images/{IMAGE_ID}/map\.(?P<kind>png|npy)", Handler.download),
+    ("POST", rf"/api/images/{IMAGE_ID}/map\.(?P<kind>png|npy)", Handler.download),
 ))
+
+
+class _DeadlineReader(io.RawIOBase):
+    """A connection's reads, each allowed only the time left until its handler's deadline: a client that
+    sends a byte now and then cannot hold a thread for longer than that."""
+
+    def __init__(self, handler: Handler):
+        self.handler = handler
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        left = self.handler.deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("the request took too long to arrive")
+        self.handler.connection.settimeout(min(left, self.handler.timeout))
+        return self.handler.connection.recv_into(buffer)
 
 
 def is_loopback(host: str) -> bool:
@@ -371,9 +431,12 @@ class DemoServer(ThreadingHTTPServer):
     """A threaded HTTP server around a :class:`Demo`; port 0 picks a free port (see `url`)."""
 
     daemon_threads = True
+    request_queue_size = 128  # the listen backlog: a burst of connections waits instead of being reset
+    BUSY = b'{"error": "the server is busy (too many connections at once): try again"}'
 
     def __init__(self, demo: Demo, host: str = "127.0.0.1", port: int = 7860, verbose: bool = False):
         self.demo = demo
+        self._slots = threading.BoundedSemaphore(demo.limits.max_connections)
         self.verbose = verbose
         self.loopback = is_loopback(host)
         self.page = resources.files(__package__).joinpath("page.html").read_bytes()
@@ -382,6 +445,25 @@ class DemoServer(ThreadingHTTPServer):
             super().__init__((host, port), Handler)
         except OSError as e:
             raise UADError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
+
+    def process_request(self, request, client_address):
+        """Serve the connection in a thread of its own, or answer 503 if `max_connections` are being served."""
+        if not self._slots.acquire(blocking=False):
+            try:
+                request.settimeout(1.0)
+                request.sendall(b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+                                b"Connection: close\r\nContent-Length: %d\r\n\r\n%s" % (len(self.BUSY), self.BUSY))
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        super().process_request(request, client_address)
+
+    def process_request_thread(self, request, client_address):
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
 
     @property
     def url(self) -> str:
