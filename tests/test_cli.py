@@ -121,6 +121,20 @@ def test_bad_output_paths_fail_first_in_one_line(tmp_path):
     assert not (tmp_path / "o.gif2").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 
+def test_a_missing_or_broken_image_is_reported_before_the_model_loads(tmp_path):
+    """Here the bundle does not even exist: the error is the image's, so it came before any model was loaded."""
+    none = ["--bundle", tmp_path / "no-bundle"]
+    assert_one_line_error(run("query", tmp_path / "missing.jpg", "x", *none), "image not found")
+    (tmp_path / "notes.jpg").write_text("not a photo")
+    assert_one_line_error(run("query", tmp_path / "notes.jpg", "x", *none), "notes.jpg")
+
+
+def test_help_is_plain_text():
+    done = run("--help")
+    assert done.returncode == 0 and "``" not in done.stdout
+    assert "Task-conditioned affordance maps from an image and an instruction." in done.stdout
+
+
 def test_an_unwritable_output_folder_fails_first(tmp_path):
     locked = tmp_path / "locked"
     locked.mkdir()

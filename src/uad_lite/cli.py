@@ -101,6 +101,7 @@ def check_output(path: Path, option: str) -> None:
 
 
 def _query(args) -> int:
+    from .image import load_image
     from .maps import overlay_format
     from .runtime import Affordance, check_num_threads, load
 
@@ -113,9 +114,10 @@ def _query(args) -> int:
         if args.npy.suffix != ".npy":
             raise ConfigError(f"--npy {args.npy} must end in .npy")
         check_output(args.npy, "--npy")
+    image = load_image(args.image)  # a missing or broken image is reported before the model loads
     model = load(args.bundle, num_threads=args.threads, precision=args.precision, max_side=args.max_side,
                  providers=args.providers)
-    result = Affordance(args.image, model=model).query(args.instruction)
+    result = Affordance(image, model=model).query(args.instruction)
     if args.out:
         result.save(args.out)
     if args.npy:
@@ -231,7 +233,7 @@ def _bundle_verify(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="uad-lite", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="uad-lite", description="Task-conditioned affordance maps from an image and an instruction.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
