@@ -153,6 +153,8 @@ def test_bad_requests_get_a_one_line_error_and_the_server_keeps_serving(model):
         one_line_error(client.query(image, ["a", "b", "c", "d"]), 400, "above the limit of 3")
         one_line_error(client.query(image, ["x" * 3000]), 413, "the query is")
         one_line_error(client.query("0123456789abcdef", [HANDLE]), 404, "not in the server's cache")
+        for wrong in ("cc02f8ca", "NOT-AN-ID", "x" * 5000):  # not 16 hex digits: still an image id, not a route
+            one_line_error(client.query(wrong, [HANDLE]), 404, "not in the server's cache")
         path = f"/api/images/{image}/query"
         one_line_error(client.call("POST", path, b"{nope", "application/json"), 400, "not valid JSON")
         one_line_error(client.call("POST", path, b"[1]", "application/json"), 400, "must be a JSON object")

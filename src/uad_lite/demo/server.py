@@ -189,7 +189,7 @@ class Demo:
                                     f"{self.limits.max_instructions}")
         feats = self.cache.lookup(image_id)
         if feats is None:
-            raise RequestError(404, f"image {image_id} is not in the server's cache (evicted or never set): "
+            raise RequestError(404, f"image {image_id[:64]} is not in the server's cache (evicted or never set): "
                                     "set it again")
         return [AffordanceMap(m, feats.image, t) for m, t in zip(self.model.maps(feats, texts), texts)]
 
@@ -389,7 +389,7 @@ class Handler(BaseHTTPRequestHandler):
         self._send(200, encode(m), content_type, {"Content-Disposition": f'attachment; filename="map.{kind}"'})
 
 
-IMAGE_ID = r"(?P<image_id>[0-9a-f]{16})"
+IMAGE_ID = r"(?P<image_id>[^/]+)"  # any id: one that was never set is answered as not in the cache
 ROUTES = tuple((method, re.compile(pattern), action) for method, pattern, action in (
     ("GET", r"/", Handler.page),
     ("GET", r"/api/info", Handler.info),
