@@ -30,6 +30,10 @@ def test_query_returns_a_map_at_input_resolution(model):
     assert isinstance(overlay, Image.Image) and overlay.size == (600, 400) and overlay.mode == "RGB"
 
 
+def test_session_providers_are_what_onnxruntime_runs_on(model):
+    assert model.session_providers == ["CPUExecutionProvider"] and model.providers == ["CPUExecutionProvider"]
+
+
 def test_overlay_is_scaled_to_the_maximum_unless_asked_not_to():
     from uad_lite.maps import AffordanceMap, heat_overlay
 

@@ -163,6 +163,12 @@ class Model:
                                                      lambda name: self._session("text", name))
             return self._text_encoder
 
+    @property
+    def session_providers(self) -> list[str]:
+        """The execution providers the backbone's session runs on, as onnxruntime reports them: a provider asked
+        for that could not start (CUDA without its libraries) is missing here, the CPU fallback taking over."""
+        return self._backbone.get_providers()
+
     def __repr__(self) -> str:
         return (f"Model({self.bundle.name!r} at {self.bundle.path}, threads={self.num_threads}, {self.precision}, "
                 f"{', '.join(self.providers)})")
