@@ -210,7 +210,7 @@ def _swap_roles(m):
     (lambda m: m["preprocess"].update(max_side="448"), "max_side must be an integer or None, got '448'"),
     (lambda m: m["preprocess"].update(upsample=[2]), "upsample must be a number"),
     (lambda m: m["preprocess"].update(crop=True), "unknown preprocessing setting.*'crop'"),
-    (lambda m: m["preprocess"].update(std=[0, 1, 1]), "std must be positive"),
+    (lambda m: m["preprocess"].update(std=[0, 1, 1]), "std must lie in"),
     (lambda m: m.update(format_version="1"), "format_version must be an integer, got '1'"),
     (lambda m: m.update(head=["head_stem.onnx"]), "head must be a table"),
     (lambda m: m["head"].update(query="missing.onnx"), "head.query names 'missing.onnx', which is not among"),
@@ -218,6 +218,14 @@ def _swap_roles(m):
     (lambda m: m["backbone"].update(pos_interpolation="nearest"), "pos_interpolation must be one of"),
     (lambda m: m["text_encoder"].update(kind="word2vec"), "unknown text encoder kind 'word2vec'"),
     (lambda m: m["text_encoder"].update(dim="384"), "dim and max_length must be positive integers"),
+    (lambda m: m["preprocess"].update(std=[1e-320] * 3), "std must lie in"),
+    (lambda m: m["preprocess"].update(mean=[1e300] * 3), "mean must lie in"),
+    (lambda m: m["preprocess"].update(upsample=1e-300), "upsample must lie in"),
+    (lambda m: m["text_encoder"].update(base_url="http://127.0.0.1:9/v1"), "'base_url' that a onnx text encoder"),
+    (lambda m: m.update(text_encoder={"kind": "openai", "model": "m", "dim": 8, "base_url": "http://h/v1"}),
+     "'base_url' that a openai text encoder does not take"),
+    (lambda m: m.update(text_encoder={"kind": "openai", "model": "m", "dim": 8, "api_key": "sk-x"}), "'api_key'"),
+    (lambda m: m.update(text_encoder={"kind": "openai", "model": 3, "dim": 8}), "openai text encoder needs model"),
 ])
 def test_odd_manifests_are_bundle_errors(bundle_copy, edit, message):
     rewrite(bundle_copy, edit)
@@ -226,12 +234,18 @@ def test_odd_manifests_are_bundle_errors(bundle_copy, edit, message):
 
 
 @pytest.mark.parametrize("damage, message", [
-    (lambda f: rewrite(f, _swap_roles), "head_query.onnx takes inputs .* the stem graph takes"),
-    (lambda f: flip_byte(f / "head_stem.onnx", 0), "head_stem.onnx is not a graph onnxruntime can load"),
+    (lambda f: rewrite(f, _swap_roles), "head_query.onnx takes .* the stem graph takes"),
+    (lambda f: flip_byte(f / "head_stem.onnx", 0), "head_stem.onnx is not an ONNX graph"),
     (lambda f: (f / "tokenizer.json").write_text('{"model": 42}'), "tokenizer.json is not a tokenizer"),
     (lambda f: (f / "tokenizer.json").write_bytes(b"\xff\xfe garbage"), "tokenizer.json is not a tokenizer"),
     (lambda f: (f / "pos_embed.npy").write_bytes(b"\x93NUMPY garbage"), "pos_embed.npy is not a numpy table"),
-    (lambda f: np.save(f / "pos_embed.npy", np.zeros((3, 4))), "pos_embed.npy is not a 1 x tokens x channels"),
+    (lambda f: np.save(f / "pos_embed.npy", np.zeros((3, 4))), "pos_embed.npy is not a 1 x .1 . S.S. x channels"),
+    (lambda f: np.save(f / "pos_embed.npy", np.zeros((1, 1, 384), np.float32)), "is not a 1 x .1 . S.S. x channels"),
+    (lambda f: np.save(f / "pos_embed.npy", np.zeros((1, 5, 7), np.float32)), "has 7 channels, the backbone takes"),
+    (lambda f: _table_with(f, np.nan), "pos_embed.npy holds NaN"),
+    (lambda f: _huge_npy_header(f / "pos_embed.npy"), "pos_embed.npy is not a numpy table: its header says"),
+    (lambda f: _stem_graph(f, input_type="int64"), "head_stem.onnx takes .* the stem graph takes"),
+    (lambda f: _stem_graph(f, outputs=2), "head_stem.onnx takes .* gives 2 output"),
 ])
 def test_damaged_files_with_a_matching_manifest_are_bundle_errors(bundle_copy, damage, message):
     """Files hashed into the manifest as they are (a bundle built wrong, not damaged on the way): still
@@ -242,3 +256,99 @@ def test_damaged_files_with_a_matching_manifest_are_bundle_errors(bundle_copy, d
     rehash(bundle_copy)
     with pytest.raises(BundleError, match=message):
         Model(Bundle.open(bundle_copy)).text_encoder  # made on first use
+
+
+
+def _table_with(folder, value):
+    table = np.load(folder / "pos_embed.npy")
+    table[0, 1, 0] = value
+    np.save(folder / "pos_embed.npy", table)
+
+
+def _huge_npy_header(path):
+    """A .npy file whose header claims 14 TiB of float32 (it holds 16 bytes)."""
+    header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 1985, 1990000000), }"
+    header += " " * (-(10 + len(header) + 1) % 64) + "\n"
+    path.write_bytes(b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header.encode() + bytes(16))
+
+
+def _stem_graph(folder, input_type="float", outputs=1):
+    """Replace the stem by a graph with an input of `input_type` and `outputs` outputs."""
+    import onnx
+    from onnx import TensorProto, helper
+
+    elem = {"float": TensorProto.FLOAT, "int64": TensorProto.INT64}[input_type]
+    names = [f"out{i}" for i in range(outputs)]
+    graph = helper.make_graph([helper.make_node("Identity", ["features"], [n]) for n in names], "stem",
+                              [helper.make_tensor_value_info("features", elem, None)],
+                              [helper.make_tensor_value_info(n, elem, None) for n in names])
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), str(folder / "head_stem.onnx"))
+
+
+def test_a_graph_that_reads_a_file_outside_the_bundle_is_refused(bundle_copy, tmp_path, monkeypatch):
+    """An initializer stored as "external data" at .ssh/id_fake: onnxruntime would read it from the working
+    folder. Hashes all match; the load and `bundle verify` still refuse it, and the file is never opened."""
+    import onnx
+
+    from uad_lite.runtime import Model
+    from test_cli import run
+
+    work = tmp_path / "work"
+    (work / ".ssh").mkdir(parents=True)
+    model = onnx.load(str(bundle_copy / "head_stem.onnx"))
+    tensor = model.graph.initializer[0]
+    raw = onnx.numpy_helper.to_array(tensor).tobytes()
+    (work / ".ssh" / "id_fake").write_bytes(raw)
+    tensor.ClearField("raw_data")
+    tensor.ClearField("float_data")
+    tensor.data_location = onnx.TensorProto.EXTERNAL
+    tensor.external_data.add(key="location", value=".ssh/id_fake")
+    (bundle_copy / "head_stem.onnx").write_bytes(model.SerializeToString())
+    rehash(bundle_copy)
+    monkeypatch.chdir(work)
+    with pytest.raises(BundleVerificationError, match="head_stem.onnx keeps tensors in files outside itself"):
+        Model(Bundle.open(bundle_copy))
+    with pytest.raises(BundleVerificationError, match="outside itself"):
+        Bundle.open(bundle_copy).verify()
+    done = run("bundle", "verify", bundle_copy)
+    assert done.returncode == 2 and "outside itself" in done.stderr and not done.stdout
+
+
+def test_a_rebuild_onto_something_that_is_not_a_bundle_leaves_it_alone(tmp_path):
+    from uad_lite.bundle import replace_folder
+
+    out = tmp_path / "precious"
+    out.mkdir()
+    (out / "thesis.tex").write_text("years of work")
+    with pytest.raises(BundleError, match="is not a bundle: not replacing it"):
+        with replace_folder(out) as tmp:
+            (tmp / "manifest.json").write_text("{}")
+    assert (out / "thesis.tex").read_text() == "years of work" and sorted(p.name for p in tmp_path.iterdir()) == ["precious"]
+    (tmp_path / "file").write_text("a file")
+    with pytest.raises(BundleError, match="is not a bundle"):
+        with replace_folder(tmp_path / "file"):
+            pass
+    assert (tmp_path / "file").read_text() == "a file"
+
+
+def test_a_replaced_bundle_is_swapped_in_one_step_and_dead_writers_leftovers_go(tmp_path):
+    """What killed writers leave (.NAME.partial-PID, .NAME.old-PID of a process that no longer runs) is
+    removed by the next write; an old bundle whose writer died between two renames is put back first."""
+    import subprocess
+    import sys
+
+    from uad_lite.bundle import replace_folder
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    out = tmp_path / "b"
+    (tmp_path / f".b.partial-{dead}").mkdir()
+    (tmp_path / f".b.partial-{dead}" / "backbone.onnx").write_bytes(bytes(1000))
+    old = tmp_path / f".b.old-{dead}"
+    old.mkdir()
+    (old / "manifest.json").write_text('{"v": 1}')
+    with replace_folder(out) as tmp:
+        assert (out / "manifest.json").read_text() == '{"v": 1}'  # the old bundle is back before anything else
+        (tmp / "manifest.json").write_text('{"v": 2}')
+    assert (out / "manifest.json").read_text() == '{"v": 2}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]

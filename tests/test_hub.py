@@ -187,3 +187,53 @@ def test_bad_hf_addresses(tmp_path):
     for bad in ("hf://just-a-name", "hf://owner/name/extra", "hf://../x"):
         with pytest.raises(BundleError, match="is not hf://owner/name"):
             uad_lite.load(bad)
+
+
+def test_a_trickling_server_meets_a_deadline(tmp_path, monkeypatch):
+    """One byte every 0.2 s never trips a per-read timeout; the pull's deadline (TIMEOUT + size at
+    MIN_BYTES_PER_SECOND) still ends it, and nothing is left at the target."""
+    import threading
+    import time
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    from uad_lite import hub
+
+    class Trickle(BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802
+            self.send_response(200)
+            self.send_header("Content-Length", "1000")
+            self.end_headers()
+            try:
+                for _ in range(1000):
+                    self.wfile.write(b" ")
+                    self.wfile.flush()
+                    time.sleep(0.2)
+            except OSError:
+                pass
+
+        def log_message(self, *args):
+            pass
+
+    monkeypatch.setattr(hub, "TIMEOUT", 1.0)
+    monkeypatch.setattr(hub, "MIN_BYTES_PER_SECOND", 1e9)
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Trickle)
+    server.daemon_threads = True
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        start = time.monotonic()
+        with pytest.raises(BundleError, match="too slow"):
+            pull(f"http://127.0.0.1:{server.server_address[1]}/b/", tmp_path / "b")
+        assert time.monotonic() - start < 10 and list(tmp_path.iterdir()) == []
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@pytest.mark.parametrize("target", ["other-origin", "ftp://127.0.0.1:9/manifest.json"])
+def test_redirects_leave_the_origin_never(tiny_bundle, tmp_path, target):
+    with folder_server(_files(tiny_bundle)) as other:
+        location = f"{other.url}/bundles/tiny/manifest.json" if target == "other-origin" else target
+        with ScriptedServer([Reply(status=302, headers={"location": location})]) as server:
+            with pytest.raises(BundleError, match="another origin: not followed"):
+                pull(f"{server.url}/bundles/tiny/", tmp_path / "b")
+        assert other.requests == [] and list(tmp_path.iterdir()) == []

@@ -88,8 +88,9 @@ def test_openai_embeddings_need_a_key(monkeypatch):
         OpenAIEmbeddings(base_url="http://127.0.0.1:9").encode(["x"])
 
 
-def test_runtime_with_openai_text_encoder(tiny_bundle, tmp_path):
-    """A bundle whose manifest names OpenAI embeddings: each distinct instruction is sent once."""
+def test_runtime_with_openai_text_encoder(tiny_bundle, tmp_path, monkeypatch):
+    """A bundle whose manifest names OpenAI embeddings: each distinct instruction is sent once, to the
+    user's server ($OPENAI_BASE_URL), never to one the manifest names."""
     folder = tmp_path / "openai-bundle"
     shutil.copytree(tiny_bundle.path, folder)
     manifest = json.loads((folder / "manifest.json").read_text())
@@ -99,8 +100,9 @@ def test_runtime_with_openai_text_encoder(tiny_bundle, tmp_path):
         del manifest["files"][name]
     with ScriptedServer([Reply(body=lambda r: _embeddings_body(r, dim=dim))]) as server:
         manifest["text_encoder"] = {"kind": "openai", "model": "text-embedding-3-large", "dimensions": dim,
-                                    "dim": dim, "base_url": server.url}
+                                    "dim": dim}
         (folder / "manifest.json").write_text(json.dumps(manifest))
+        monkeypatch.setenv("OPENAI_BASE_URL", server.url)
         model = uad_lite.load(folder)
         model.text_encoder.api_key = "sk-test"
         a = model.affordance(np.full((30, 40, 3), 128, np.uint8))
@@ -150,3 +152,32 @@ def test_packaged_minilm_matches_the_library():
 def test_check_instruction_rejects(bad):
     with pytest.raises(InstructionError):
         check_instruction(bad)
+
+
+def test_embeddings_that_are_not_finite_are_refused():
+    def nan_body(request):
+        return '{"data": [{"index": 0, "embedding": [NaN, 1, 1, 1]}]}'
+
+    with ScriptedServer([Reply(body=nan_body)]) as server:
+        with pytest.raises(ProviderError, match="NaN or infinite"):
+            _client(server).encode(["pour"])
+
+
+def test_the_key_never_leaves_in_clear_text_nor_reaches_a_message(monkeypatch):
+    """A hostile server echoes the Authorization header in its error; plain http carries a key to this
+    machine only; an endless answer is cut at its limit."""
+    echo = Reply(status=401, body=lambda r: {"error": {"message": f"bad header {r['headers']['Authorization']}"}})
+    with ScriptedServer([echo]) as server:
+        with pytest.raises(ProviderError) as error:
+            _client(server).encode(["pour"])
+    assert "sk-test" not in str(error.value) and "***" in str(error.value)
+    with pytest.raises(ProviderError, match="will not send an API key over plain http to 192.0.2.1"):
+        OpenAIEmbeddings(dimensions=4, base_url="http://192.0.2.1/v1", api_key="sk-test").encode(["pour"])
+    from uad_lite import http
+
+    monkeypatch.setattr(http, "MAX_ANSWER_BYTES", 100_000)
+    with ScriptedServer([Reply(body=b'{"data": [' + b" " * 200_000 + b"]}")]) as server:
+        with pytest.raises(ProviderError, match="longer than 100,000 bytes"):
+            http.post_json(server.url, {}, service="test", retries=0)
+    with ScriptedServer([Reply(body=b"{}")]) as server:
+        assert http.post_json(server.url, {}, service="test", retries=0, max_bytes=2) == {}

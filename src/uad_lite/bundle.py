@@ -9,6 +9,8 @@ there; any other folder can be passed to :func:`uad_lite.load`.
 from __future__ import annotations
 
 import contextlib
+import errno
+import glob
 import hashlib
 import json
 import os
@@ -25,10 +27,18 @@ MANIFEST = "manifest.json"
 DEFAULT_BUNDLE = "uad-dinov2s-minilm"
 REQUIRED_SECTIONS = ("preprocess", "backbone", "head", "text_encoder", "files")
 SHA256 = re.compile(r"[0-9a-f]{64}")
+MAX_TEXT_SIZE = 1 << 16  # the largest text embedding width or token count a manifest may name
 # The files each section names: (section, key, required). Every one must be listed under "files".
 FILE_ROLES = (("backbone", "file", True), ("backbone", "pos_embed", True), ("backbone", "int8_file", False),
               ("head", "stem", True), ("head", "query", True))
 TEXT_ENCODER_FILES = {"onnx": ("file", "tokenizer"), "openai": ()}
+# The keys a text encoder section may hold. A bundle is data: it names no host and no credential (an
+# OpenAI-compatible server is the user's choice, ``$OPENAI_BASE_URL``, never the bundle's).
+TEXT_ENCODER_KEYS = {"onnx": {"kind", "name", "file", "tokenizer", "dim", "max_length", "normalize", "provenance"},
+                     "openai": {"kind", "name", "model", "dimensions", "dim", "provenance"}}
+# The graphs of a bundle, (section, key): each is checked to keep no weights in files outside itself.
+GRAPH_ROLES = (("backbone", "file"), ("backbone", "int8_file"), ("head", "stem"), ("head", "query"),
+               ("text_encoder", "file"))
 
 
 def home() -> Path:
@@ -147,10 +157,37 @@ class Bundle:
             return False
 
     def verify(self) -> None:
-        """Check every file's size and sha256 against the manifest; raise on any mismatch."""
+        """Check every file's size and sha256 against the manifest, and that no graph refers to a file
+        outside itself; raise on any mismatch."""
         problems = self._problems(hash_files=True)
         if problems:
             raise BundleVerificationError(f"bundle {self.path} failed verification: " + "; ".join(problems))
+        for name in self.graph_files():
+            self._check_graph(name, self.file(name).read_bytes())
+
+    def graph_files(self) -> list[str]:
+        """The files the manifest names as ONNX graphs."""
+        return [self.manifest[section][key] for section, key in GRAPH_ROLES if key in self.manifest[section]
+                and (section, self.manifest[section].get("kind")) != ("text_encoder", "openai")]
+
+    def read_graph(self, name: str) -> bytes:
+        """The bytes of a listed ONNX graph (:meth:`read`), refused if any of its tensors is stored outside
+        it: onnxruntime would read such a file from wherever the graph says (the working folder, ...)."""
+        data = self.read(name)
+        self._check_graph(name, data)
+        return data
+
+    def _check_graph(self, name: str, data: bytes) -> None:
+        import onnx
+
+        try:
+            model = onnx.ModelProto.FromString(data)
+        except Exception as e:  # protobuf's DecodeError, and whatever onnx raises on a damaged graph
+            raise BundleVerificationError(f"bundle {self.path}: {name} is not an ONNX graph ({type(e).__name__})") from None
+        if any(tensor.data_location == onnx.TensorProto.EXTERNAL or tensor.external_data
+               for tensor in _tensors(model.graph)):
+            raise BundleVerificationError(f"bundle {self.path}: {name} keeps tensors in files outside itself; a "
+                                          "bundle's graphs must hold their own weights")
 
     def _check_manifest(self) -> None:
         """Raise BundleError unless every section has the shape the runtime reads."""
@@ -176,6 +213,15 @@ class Bundle:
         kind = m["text_encoder"].get("kind")
         if kind not in TEXT_ENCODER_FILES:
             raise BundleError(f"{where} names an unknown text encoder kind {kind!r}")
+        extra = sorted(set(m["text_encoder"]) - TEXT_ENCODER_KEYS[kind])
+        if extra:
+            raise BundleError(f"{where}: text_encoder has key(s) {', '.join(map(repr, extra))} that a {kind} text "
+                              f"encoder does not take (a bundle names no server or credential)")
+        if kind == "openai" and not (isinstance(m["text_encoder"].get("model"), str)
+                                     and _is_count(m["text_encoder"].get("dim"), least=1)
+                                     and m["text_encoder"].get("dimensions") in (None, m["text_encoder"]["dim"])):
+            raise BundleError(f"{where}: an openai text encoder needs model (a name), dim (a positive integer) and "
+                              "dimensions equal to dim or null")
         roles = FILE_ROLES + tuple(("text_encoder", key, True) for key in TEXT_ENCODER_FILES[kind])
         for section, key, required in roles:
             if key in m[section] or required:
@@ -184,7 +230,8 @@ class Bundle:
                     raise BundleError(f"{where}: {section}.{key} names {name!r}, which is not among its files")
         if m["backbone"].get("pos_interpolation") not in posembed.MODES:
             raise BundleError(f"{where}: backbone.pos_interpolation must be one of {', '.join(posembed.MODES)}")
-        if kind == "onnx" and not all(_is_count(m["text_encoder"].get(k, 1), least=1) for k in ("dim", "max_length")):
+        if kind == "onnx" and not all(_is_count(m["text_encoder"].get(k, 1), least=1) and m["text_encoder"].get(k, 1)
+                                      <= MAX_TEXT_SIZE for k in ("dim", "max_length")):
             raise BundleError(f"{where}: text_encoder.dim and max_length must be positive integers")
 
     def _problems(self, hash_files: bool) -> list[str]:
@@ -206,24 +253,84 @@ class Bundle:
 
 @contextlib.contextmanager
 def replace_folder(out: Path):
-    """Yield an empty folder beside `out` to fill; if the block succeeds it becomes `out` (replacing
-    what was there), else it is removed: a killed or failed write leaves no half folder."""
+    """Yield an empty folder beside `out` to fill; if the block succeeds it becomes `out`, else it is removed:
+    a failed or killed build or pull leaves what was there before.
+
+    Only a bundle is replaced (anything else at `out` is refused, untouched), and in one step where the
+    system can swap two folders (Linux); what killed writers left beside `out` is removed first.
+    """
     out = Path(out)
+    if out.is_symlink() or (out.exists() and not (out / MANIFEST).is_file()):
+        raise BundleError(f"{out} exists and is not a bundle: not replacing it (remove it, or choose another --out)")
     out.parent.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(out)
     tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
         yield tmp
-        if out.exists():
+        if not out.exists():
+            tmp.rename(out)
+        elif not _exchange(tmp, out):  # no atomic swap here: two renames
             old = out.parent / f".{out.name}.old-{os.getpid()}"
             out.rename(old)
             tmp.rename(out)
             shutil.rmtree(old)
-        else:
-            tmp.rename(out)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)  # after a swap, the previous bundle
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where the system cannot."""
+    import ctypes
+
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    if ctypes.get_errno() in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(ctypes.get_errno(), f"cannot swap {a} and {b}: {os.strerror(ctypes.get_errno())}")
+
+
+def _remove_leftovers(out: Path) -> None:
+    """Remove the ``.NAME.partial-PID`` and ``.NAME.old-PID`` folders of writers that are no longer running
+    (an old bundle whose writer died before putting the new one in its place goes back to `out`)."""
+    for leftover in sorted(out.parent.glob(f".{glob.escape(out.name)}.*-*")):
+        kind, _, pid = leftover.name[len(out.name) + 2:].rpartition("-")
+        if kind in ("partial", "old") and pid.isdigit() and not _is_running(int(pid)):
+            if kind == "old" and not out.exists() and (leftover / MANIFEST).is_file():
+                leftover.rename(out)
+            else:
+                shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _is_running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _tensors(graph):
+    """Every tensor of an ONNX graph: its initializers and those of its nodes' attributes, subgraphs included."""
+    yield from graph.initializer
+    for sparse in graph.sparse_initializer:
+        yield sparse.values
+        yield sparse.indices
+    for node in graph.node:
+        for attribute in node.attribute:
+            if attribute.HasField("t"):
+                yield attribute.t
+            yield from attribute.tensors
+            for sub in ([attribute.g] if attribute.HasField("g") else []) + list(attribute.graphs):
+                yield from _tensors(sub)
 
 
 def _identity(path: Path) -> str:

@@ -19,6 +19,7 @@ import logging
 import os
 import re
 import shutil
+import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -34,7 +35,8 @@ HF_PREFIX = "hf://"
 URL_PREFIXES = ("http://", "https://")
 HF_REPO = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
 MAX_MANIFEST_BYTES = 4 << 20
-TIMEOUT = 60.0
+TIMEOUT = 60.0              # the longest wait for any one read
+MIN_BYTES_PER_SECOND = 100_000  # a file must arrive within TIMEOUT + its size at this rate (no endless trickle)
 CHUNK = 1 << 20
 
 
@@ -136,15 +138,33 @@ def _download_folder(url: str, dest: Path) -> None:
     Bundle.open(dest)
 
 
+class _SameOrigin(urllib.request.HTTPRedirectHandler):
+    """Follows a redirect only to the same scheme, host and port: a bundle's files come from where it is."""
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        old, new = urllib.parse.urlsplit(req.full_url), urllib.parse.urlsplit(urllib.parse.urljoin(req.full_url, newurl))
+        if (old.scheme, old.netloc) != (new.scheme, new.netloc):
+            raise BundleError(f"{req.full_url} redirects to {new.scheme}://{new.netloc}, another origin: not followed")
+        return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+
+_OPENER = urllib.request.build_opener(_SameOrigin)
+
+
 def _get(url: str, path: Path, limit: int) -> Path:
-    """Stream `url` into `path`, refusing more than `limit` bytes."""
+    """Stream `url` into `path`, refusing more than `limit` bytes, or taking longer than TIMEOUT plus
+    `limit` at MIN_BYTES_PER_SECOND."""
     received = 0
+    deadline = time.monotonic() + TIMEOUT + limit / MIN_BYTES_PER_SECOND
     try:
-        with urllib.request.urlopen(url, timeout=TIMEOUT) as response, open(path, "wb") as f:
-            while block := response.read(CHUNK):
+        with _OPENER.open(url, timeout=TIMEOUT) as response, open(path, "wb") as f:
+            while block := response.read1(CHUNK):  # read1: whatever has arrived, so the deadline is checked
                 received += len(block)
                 if received > limit:
                     raise BundleVerificationError(f"{url} is longer than the manifest says ({limit} bytes)")
+                if time.monotonic() > deadline:
+                    raise BundleError(f"cannot download {url}: too slow ({received} bytes in "
+                                      f"{TIMEOUT + limit / MIN_BYTES_PER_SECOND:.0f} s)")
                 f.write(block)
     except urllib.error.HTTPError as e:
         raise BundleError(f"cannot download {url}: HTTP {e.code} {e.reason}") from None

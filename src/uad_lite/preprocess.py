@@ -12,6 +12,10 @@ from .errors import ConfigError
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+# The ranges a setting must lie in (a manifest is read from outside): pixels are scaled to [0, 1] first.
+MIN_STD, MAX_NORM = 1e-3, 10.0
+MIN_UPSAMPLE, MAX_UPSAMPLE = 1 / 64, 16.0
+MAX_SIDE = 16384
 
 
 @dataclass(frozen=True)
@@ -40,12 +44,13 @@ class Preprocess:
             value = getattr(self, name)
             if not (isinstance(value, tuple) and len(value) == 3 and all(map(_is_number, value))):
                 raise ConfigError(f"{name} must be three numbers (one per RGB channel), got {value!r}")
-        if min(self.std) <= 0:
-            raise ConfigError(f"std must be positive, got {self.std}")
-        if self.upsample <= 0:
-            raise ConfigError(f"upsample must be positive, got {self.upsample}")
-        if self.max_side is not None and self.max_side < self.patch_size:
-            raise ConfigError(f"max_side must be at least the patch size {self.patch_size}, got {self.max_side}")
+        ranges = {"std": (self.std, MIN_STD, MAX_NORM), "mean": (tuple(map(abs, self.mean)), 0.0, MAX_NORM),
+                  "upsample": ((self.upsample,), MIN_UPSAMPLE, MAX_UPSAMPLE), "patch_size": ((self.patch_size,), 1, 64)}
+        for name, (values, low, high) in ranges.items():  # a finite number out of range could still give NaN
+            if not all(low <= v <= high for v in values):
+                raise ConfigError(f"{name} must lie in [{low:g}, {high:g}], got {getattr(self, name)}")
+        if self.max_side is not None and not self.patch_size <= self.max_side <= MAX_SIDE:
+            raise ConfigError(f"max_side must be from the patch size {self.patch_size} to {MAX_SIDE}, got {self.max_side}")
 
     def grid(self, height: int, width: int) -> tuple[int, int]:
         """Patch grid (rows, columns) that an image of this size is resized to."""

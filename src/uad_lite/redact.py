@@ -1,7 +1,8 @@
 """Credentials kept out of everything uad-lite writes: summaries, failure records, metadata, messages.
 
 Options whose name says they are secret (``api_key``, ``token`` ...) are left out; in text, the
-``user:password@`` of a URL and secret query parameters (``?key=...``) are replaced by ``***``.
+``user:password@`` of a URL, secret query parameters (``?key=...``) and ``Bearer`` tokens are replaced by
+``***``.
 """
 
 from __future__ import annotations
@@ -10,12 +11,13 @@ import re
 
 SECRET_WORDS = ("key", "token", "secret", "password", "signature")
 _USERINFO = re.compile(r"(?<=://)[^/\s@]+@")
+_BEARER = re.compile(r"(?<=Bearer )[^\s'\",]+", re.IGNORECASE)
 _SECRET_QUERY = re.compile(r"([?&][^=&#\s]*(?:" + "|".join(SECRET_WORDS) + r")[^=&#\s]*=)[^&#\s]+", re.IGNORECASE)
 
 
 def redact(text: str) -> str:
     """`text` with the credentials of any URL in it replaced by ``***``."""
-    return _SECRET_QUERY.sub(r"\1***", _USERINFO.sub("***@", text))
+    return _BEARER.sub("***", _SECRET_QUERY.sub(r"\1***", _USERINFO.sub("***@", text)))
 
 
 def is_secret(name: str) -> bool:

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import copy
 import io
 import os
 import threading
 from collections import OrderedDict
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Sequence, overload
 
 import numpy as np
+from numpy.lib import format as npy_format
 from PIL import Image
 
 from . import posembed
-from .bundle import Bundle
+from .bundle import MANIFEST, Bundle, default_bundle_path
 from .errors import BundleError, ConfigError
 from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
@@ -25,12 +28,16 @@ from .text import TextEncoder, check_instruction, check_instructions, text_encod
 TEXT_CACHE_SIZE = 4096
 TEXT_BATCH = 64             # instructions encoded per text encoder call (bounds its memory)
 POSITION_CACHE_SIZE = 64    # position tables kept, one per patch grid
+MODEL_CACHE_SIZE = 4        # models `load` keeps (each holds its graphs), the least recently used let go first
+VIEW_CACHE_SIZE = 16        # `max_side` values of one model kept (they share its graphs)
 PRECISIONS = ("fp32", "int8")
 # Makes text encoders in the background: onnxruntime releases the GIL while it loads a graph.
 _LOADER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uad-lite-loader")
-# The inputs each graph of a bundle takes: a graph in the wrong role is refused when the bundle loads.
-GRAPH_INPUTS = {"backbone": ("pixel_values", "pos_embed"), "stem": ("features",), "query": ("stem", "text"),
-                "text": ("input_ids", "attention_mask")}
+# The inputs (and their types) each graph of a bundle takes, and it gives one output: a graph in the wrong
+# role is refused when the bundle loads.
+FLOAT, INT64 = "tensor(float)", "tensor(int64)"
+GRAPH_INPUTS = {"backbone": {"pixel_values": FLOAT, "pos_embed": FLOAT}, "stem": {"features": FLOAT},
+                "query": {"stem": FLOAT, "text": FLOAT}, "text": {"input_ids": INT64, "attention_mask": INT64}}
 
 
 class LRU:
@@ -109,10 +116,30 @@ class ImageFeatures:
         return self.features.shape[2], self.features.shape[3]
 
 
+class _Released:
+    """Stands in for the graphs of a closed model: any use says so."""
+
+    def run(self, *args, **kwargs):
+        raise ConfigError("this model was closed (Model.close()); load the bundle again")
+
+
+@dataclass
+class _Graphs:
+    """A model's onnxruntime sessions, shared by its views (other `max_side` values), let go by `close`."""
+
+    backbone: object
+    stem: object
+    query: object
+    text_encoder: Future | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    views: LRU = field(default_factory=lambda: LRU(VIEW_CACHE_SIZE))
+
+
 class Model:
     """A loaded bundle: the backbone, the two halves of the FiLM head and the text encoder on onnxruntime.
 
-    Use :func:`uad_lite.load` to get one; it is thread-safe and meant to be shared.
+    Use :func:`uad_lite.load` to get one; it is thread-safe and meant to be shared. :meth:`close` lets go of
+    its graphs (``with uad_lite.load(...) as model:`` does it at the end of the block).
     """
 
     def __init__(self, bundle: Bundle, num_threads: int | None = None, precision: str = "fp32",
@@ -130,24 +157,57 @@ class Model:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if precision == "int8" and "int8_file" not in backbone:
             raise ConfigError(f"bundle {bundle.path} has no int8 backbone (rebuild it with int8 enabled)")
-        self._backbone = self._session("backbone", backbone["int8_file" if precision == "int8" else "file"])
-        self._pos_table = _position_table(bundle, backbone["pos_embed"])
+        backbone_graph = self._session("backbone", backbone["int8_file" if precision == "int8" else "file"])
+        channels = {i.name: i.shape for i in backbone_graph.get_inputs()}["pos_embed"][-1]
+        self._pos_table = _position_table(bundle, backbone["pos_embed"], channels if isinstance(channels, int) else None)
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
-        self._stem = self._session("stem", head["stem"])
-        self._query = self._session("query", head["query"])
-        self._text_encoder: Future | None = None  # made when first needed, see `text_encoder`
+        # text_encoder: made when first needed, see `text_encoder`
+        self._graphs = _Graphs(backbone_graph, self._session("stem", head["stem"]), self._session("query", head["query"]))
         self._pos_cache = LRU(POSITION_CACHE_SIZE)
         self._text_cache = LRU(TEXT_CACHE_SIZE)
-        self._lock = threading.Lock()
+
+    _backbone = property(lambda self: self._graphs.backbone)
+    _stem = property(lambda self: self._graphs.stem)
+    _query = property(lambda self: self._graphs.query)
+
+    def with_max_side(self, max_side: int | None) -> "Model":
+        """This model with another cap on the image's longest side: the same graphs and caches, no copy."""
+        view = self._graphs.views.get(max_side)
+        if view is None:
+            view = copy.copy(self)
+            view.preprocess = replace(self.preprocess, max_side=max_side)
+            self._graphs.views.put(max_side, view)
+        return view
+
+    def close(self) -> None:
+        """Let go of the graphs (of this model and of its other `max_side` views) and drop it from
+        :func:`load`'s cache; using it afterwards raises :class:`ConfigError`."""
+        _MODELS.drop(lambda model: model._graphs is self._graphs)
+        graphs = self._graphs
+        with graphs.lock:
+            graphs.backbone = graphs.stem = graphs.query = _Released()
+            graphs.text_encoder = _LOADER.submit(_raise_closed)
+            graphs.views.clear()
+        self._pos_cache.clear()
+        self._text_cache.clear()
+
+    def __enter__(self) -> "Model":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def _session(self, role: str, name: str):
-        """A session of the bundle's graph `name`, refused unless it takes the inputs of its `role`."""
+        """A session of the bundle's graph `name`, refused unless it takes the inputs of its `role` and gives one
+        output."""
         graph = session_of_bundle_file(self.bundle, name, num_threads=self.num_threads, providers=self.providers)
-        inputs = sorted(i.name for i in graph.get_inputs())
-        if inputs != sorted(GRAPH_INPUTS[role]):
-            raise BundleError(f"bundle {self.bundle.path}: {name} takes inputs {inputs}, the {role} graph takes "
-                              f"{sorted(GRAPH_INPUTS[role])} (does the manifest name the right file?)")
+        inputs = {i.name: i.type for i in graph.get_inputs()}
+        outputs = graph.get_outputs()
+        if inputs != GRAPH_INPUTS[role] or len(outputs) != 1:
+            raise BundleError(f"bundle {self.bundle.path}: {name} takes {inputs} and gives {len(outputs)} output(s); "
+                              f"the {role} graph takes {GRAPH_INPUTS[role]} and gives one (does the manifest name "
+                              f"the right file?)")
         return graph
 
     @property
@@ -157,11 +217,12 @@ class Model:
 
     def _load_text_encoder(self) -> Future:
         """Start making the text encoder in the background (once), so that it loads while the backbone runs."""
-        with self._lock:
-            if self._text_encoder is None:
-                self._text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle,
+        graphs = self._graphs
+        with graphs.lock:
+            if graphs.text_encoder is None:
+                graphs.text_encoder = _LOADER.submit(text_encoder_from_manifest, self.bundle,
                                                      lambda name: self._session("text", name))
-            return self._text_encoder
+            return graphs.text_encoder
 
     @property
     def session_providers(self) -> list[str]:
@@ -207,6 +268,9 @@ class Model:
     def logits(self, feats: ImageFeatures, embeddings: np.ndarray) -> np.ndarray:
         """(N, rows, cols) patch-level logits for N instruction embeddings."""
         (out,) = self._query.run(None, {"stem": feats.stem, "text": np.ascontiguousarray(embeddings, np.float32)})
+        if not np.isfinite(out).all():
+            raise BundleError(f"bundle {self.bundle.path}: the head gave NaN or infinite logits (damaged weights, or "
+                              "a text encoder that gave such embeddings)")
         return out[:, 0]
 
     def maps(self, feats: ImageFeatures, texts: Sequence[str]) -> np.ndarray:
@@ -226,19 +290,75 @@ class Model:
         return Affordance(image, model=self)
 
 
-def _position_table(bundle: Bundle, name: str) -> np.ndarray:
-    """The pretrained position table (1 x tokens x C float), read without pickle."""
+def _position_table(bundle: Bundle, name: str, channels: int | None) -> np.ndarray:
+    """The pretrained position table (1 x (1 + S*S) x `channels` finite floats: the class slot, then an
+    S x S grid), read without pickle; its header is checked against the file's length before any array
+    is made."""
+    data = bundle.read(name)
+    where = f"bundle {bundle.path}: {name}"
     try:
-        table = np.load(io.BytesIO(bundle.read(name)), allow_pickle=False)
-    except (ValueError, EOFError, OSError) as e:
-        raise BundleError(f"bundle {bundle.path}: {name} is not a numpy table: {e}") from None
-    if not isinstance(table, np.ndarray) or table.ndim != 3 or table.shape[0] != 1 or table.dtype.kind != "f":
-        raise BundleError(f"bundle {bundle.path}: {name} is not a 1 x tokens x channels position table")
+        buffer = io.BytesIO(data)
+        version = npy_format.read_magic(buffer)
+        read_header = {(1, 0): npy_format.read_array_header_1_0, (2, 0): npy_format.read_array_header_2_0}.get(version)
+        if read_header is None:
+            raise ValueError(f"npy format version {version} is not read here")
+        shape, _, dtype = read_header(buffer)
+        if dtype.kind != "f" or dtype.hasobject or len(data) - buffer.tell() != int(np.prod(shape)) * dtype.itemsize:
+            raise ValueError(f"its header says {dtype} {shape}, which is not what its {len(data)} bytes hold")
+        table = np.load(io.BytesIO(data), allow_pickle=False)
+    except (ValueError, EOFError, OSError, TypeError) as e:
+        raise BundleError(f"{where} is not a numpy table: {e}") from None
+    side = round(max(table.shape[1] - 1, 0) ** 0.5) if table.ndim == 3 else 0
+    if table.ndim != 3 or table.shape[0] != 1 or side < 1 or side * side + 1 != table.shape[1]:
+        raise BundleError(f"{where} is not a 1 x (1 + S*S) x channels position table (shape {table.shape})")
+    if channels is not None and table.shape[2] != channels:
+        raise BundleError(f"{where} has {table.shape[2]} channels, the backbone takes {channels}")
+    if not np.isfinite(table).all():
+        raise BundleError(f"{where} holds NaN or infinite values")
     return table
 
 
-_MODELS: dict[tuple, Model] = {}
+def _raise_closed():
+    raise ConfigError("this model was closed (Model.close()); load the bundle again")
+
+
+class _ModelCache(LRU):
+    """`load`'s models, at most MODEL_CACHE_SIZE, by the identity of their bundle and their settings."""
+
+    def drop(self, which) -> None:
+        """Forget the models for which `which(model)` is true."""
+        with self._lock:
+            for key in [k for k, model in self._items.items() if which(model)]:
+                del self._items[key]
+
+
+_MODELS = _ModelCache(MODEL_CACHE_SIZE)
 _MODELS_LOCK = threading.Lock()
+
+
+def clear_cache() -> None:
+    """Close every model :func:`load` keeps (a later `load` opens its bundle again)."""
+    with _MODELS._lock:
+        models = list(_MODELS._items.values())
+    for model in models:
+        model.close()
+
+
+def _bundle_identity(spec) -> tuple | None:
+    """What names a bundle without opening it: a remote address as written, a folder by its resolved path and
+    its manifest's file identity (a rebuilt bundle is another); None where there is no manifest to name."""
+    from .hub import is_remote
+
+    if spec is None:
+        spec = os.environ.get("UAD_LITE_BUNDLE") or default_bundle_path()
+    if is_remote(spec):
+        return ("remote", spec)
+    try:
+        folder = Path(spec).resolve()
+        st = (folder / MANIFEST).stat()
+    except (OSError, TypeError, ValueError):
+        return None
+    return (str(folder), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
 
 def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None, precision: str | None = None,
@@ -253,20 +373,24 @@ def load(bundle: str | os.PathLike | None = None, num_threads: int | None = None
     `max_side` overrides the bundle's cap on the image's longest side (pixels after upsampling), trading
     speed for detail. `providers` names onnxruntime execution providers (``"cuda"``, ``["coreml"]``,
     onnxruntime's own names; default ``$UAD_LITE_PROVIDERS``, else the CPU), the CPU always the fallback.
+
+    The model is looked up by the bundle's identity (its address, or its folder and manifest file) before
+    anything is opened: loading it again parses nothing and asks no hub. At most `MODEL_CACHE_SIZE`
+    models are kept; :meth:`Model.close` or :func:`clear_cache` let them go.
     """
     from .hub import open_bundle
 
     if num_threads is not None:
         check_num_threads(num_threads)
-    opened = open_bundle(bundle)
     precision = precision or os.environ.get("UAD_LITE_PRECISION") or "fp32"
     resolved = tuple(resolve_providers(providers))
-    key = (str(opened.path.resolve()), num_threads, precision, max_side, resolved)
     with _MODELS_LOCK:
-        if key not in _MODELS:
-            _MODELS[key] = Model(opened, num_threads=num_threads, precision=precision, max_side=max_side,
-                                 providers=resolved)
-        return _MODELS[key]
+        identity = _bundle_identity(bundle)
+        model = _MODELS.get((identity, num_threads, precision, resolved)) if identity else None
+        if model is None:
+            model = Model(open_bundle(bundle), num_threads=num_threads, precision=precision, providers=resolved)
+            _MODELS.put((identity or _bundle_identity(model.bundle.path), num_threads, precision, resolved), model)
+    return model if max_side is None else model.with_max_side(max_side)
 
 
 class Affordance:

@@ -200,7 +200,7 @@ def session_of_bundle_file(bundle, name: str, *, num_threads: int | None = None,
         found = saved_session(sha256, num_threads=num_threads, providers=providers)
         if found is not None:
             return found
-    data = bundle.read(name)
+    data = bundle.read_graph(name)
     try:
         return create_session(data, num_threads=num_threads, providers=providers, sha256=sha256)
     except Exception as e:  # onnxruntime raises its own classes (InvalidProtobuf, Fail, ...), all bare

@@ -100,6 +100,8 @@ class OpenAIEmbeddings:
             raise ProviderError(f"OpenAI embeddings answer is malformed: {e!r}") from None
         if emb.shape != (len(texts), self.dim):
             raise ProviderError(f"OpenAI embeddings answer has shape {emb.shape}, expected {(len(texts), self.dim)}")
+        if not np.isfinite(emb).all():
+            raise ProviderError("OpenAI embeddings answer holds NaN or infinite numbers")
         return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
 
 
@@ -111,7 +113,7 @@ def text_encoder_from_manifest(bundle, make_session) -> TextEncoder:
         return OnnxTextEncoder(make_session(spec["file"]), _tokenizer(bundle, spec["tokenizer"]), dim=spec["dim"],
                                max_length=spec.get("max_length", 256))
     if kind == "openai":
-        return OpenAIEmbeddings(model=spec["model"], dimensions=spec.get("dimensions"), base_url=spec.get("base_url"))
+        return OpenAIEmbeddings(model=spec["model"], dimensions=spec.get("dimensions"))  # the user's server, never the bundle's
     raise BundleError(f"bundle {bundle.path} names an unknown text encoder kind {kind!r}")
 
 

@@ -160,3 +160,18 @@ def test_parse_answer():
     for bad in ["{'a': 'Red'}", "ANSWER: ['Red']", "ANSWER: {'a': Red}", "ANSWER: {}", 'ANSWER: {"a": "Blue"}']:
         with pytest.raises(AnswerError):
             parse_answer(bad, colours)
+
+
+def test_another_server_gets_asked_not_replayed_and_a_huge_reply_is_cut(tmp_path, monkeypatch):
+    """The cache key names the server; a reply longer than the answer limit is refused, never cached."""
+    from uad_lite import http
+
+    with ScriptedServer("openai", [("answer", GOOD)]) as first, ScriptedServer("openai", [("answer", GOOD)]) as second:
+        provider("openai", first, tmp_path).propose(request())
+        provider("openai", second, tmp_path).propose(request())
+        assert len(first.requests) == 1 and len(second.requests) == 1
+    monkeypatch.setattr(http, "MAX_ANSWER_BYTES", 50_000)
+    huge = "ANSWER: {" + " " * 100_000 + '"handle": "Red"}'
+    with ScriptedServer("openai", [("answer", huge)]) as server:
+        with pytest.raises(ProviderError, match="longer than 50,000 bytes"):
+            provider("openai", server, tmp_path / "uncached").propose(request(seed=2))

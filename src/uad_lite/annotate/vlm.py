@@ -5,7 +5,7 @@ A provider answers a :class:`RegionRequest` with ``{instruction: colour name}``.
 list of :class:`Turn` -> the reply text); the base class builds the prompts (the paper's, by default),
 parses the reply after ``ANSWER: `` with ``ast.literal_eval``, checks every colour against the colours
 in the overlay, re-asks with the reason when the answer is unusable (up to `max_asks` times), and keeps
-every reply in an on-disk cache keyed by provider, model, prompts and image hashes.
+every reply in an on-disk cache keyed by provider, server, model, prompts and image hashes.
 """
 
 from __future__ import annotations
@@ -188,7 +188,7 @@ class ChatProvider:
                          backoff=self.backoff, service=self.name)
 
     def cache_key(self, system: str, turns: list[Turn]) -> str:
-        blob = json.dumps({"provider": self.name, "model": self.model, "system": system,
+        blob = json.dumps({"provider": self.name, "base_url": self.base_url, "model": self.model, "system": system,
                            "turns": [[t.role, t.text, [hashlib.sha256(i).hexdigest() for i in t.images]]
                                      for t in turns]}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()

@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import hashlib
 import io
-import ipaddress
 import json
 import re
 import socket
@@ -30,6 +29,7 @@ from PIL import Image, ImageOps, UnidentifiedImageError
 
 from ..assets import EXAMPLES
 from ..errors import ImageError, UADError
+from ..http import is_loopback
 from ..image import FORMATS, load_image
 from ..maps import AffordanceMap
 from ..runtime import ImageFeatures, Model
@@ -39,7 +39,6 @@ from ..text import check_instructions
 # enough to compute, encode and draw at once (the backbone sees at most the bundle's max_side anyway).
 WORKING_SIDE = 1280
 EXAMPLE_FILES = {path.stem: path for path in EXAMPLES}
-LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 DISCARD_BYTES = 200_000_000  # a refused body up to this size is read (and dropped) before the answer
 # Cross-origin requests are refused: a page elsewhere must not make this server compute (or learn what it has).
 SAME_ORIGIN_FETCH = frozenset({"same-origin", "none"})
@@ -416,15 +415,6 @@ class _DeadlineReader(io.RawIOBase):
             raise TimeoutError("the request took too long to arrive")
         self.handler.connection.settimeout(min(left, self.handler.timeout))
         return self.handler.connection.recv_into(buffer)
-
-
-def is_loopback(host: str) -> bool:
-    if host in LOOPBACK_NAMES:
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 class DemoServer(ThreadingHTTPServer):
