@@ -4,7 +4,7 @@ import importlib.util
 import json
 
 import pytest
-from evalsets import DEV_SET
+from evalsets import DEV_SET, make_mask_dataset
 
 from uad_lite.cli import main
 from uad_lite.evaluation.baselines import BASELINES
@@ -43,6 +43,26 @@ def test_eval_agd20k_with_every_default_baseline_prints_markdown(capsys, tiny_bu
     assert "report written to" in out
 
 
+def test_several_datasets_and_fields_give_one_overview_with_a_pooled_row(capsys, tiny_bundle, mask_dataset, tmp_path):
+    other = make_mask_dataset(tmp_path / "second")
+    code, out, err = run(capsys, "--dataset", f"mask:{mask_dataset}", "--dataset", f"mask:{other}",
+                         "--text-field", "instruction", "--text-field", "question", "--bundle", tiny_bundle.path,
+                         "--baseline", "uniform", "--report", tmp_path / "r", "--bootstrap", 100, "--threads", 1)
+    assert code == 0, err
+    rows = [line for line in out.splitlines() if line.startswith("| maskset") or line.startswith("| second")]
+    assert len(rows) == 2 * 2 * 3  # datasets x fields x (two splits and overall)
+    pooled = [line for line in out.splitlines() if line.startswith("| all | all | pooled | 16 |")]
+    assert len(pooled) == 1 and "model - uniform peak hit" in out
+    for name in ("maskset-instruction", "maskset-question", "second-instruction", "second-question"):
+        assert (tmp_path / "r" / name / "summary.json").is_file()
+    code, out, err = run(capsys, "--dataset", f"mask:{mask_dataset}", "--text-field", "instruction",
+                         "--text-field", "question", "--bundle", tiny_bundle.path, "--baseline", "uniform",
+                         "--bootstrap", 100, "--threads", 1, "--json")
+    summaries = json.loads(out)
+    assert [s["run"]["dataset"]["text_field"] for s in summaries] == ["instruction", "question", "all"]
+    assert summaries[-1]["groups"][0]["split"] == "pooled" and summaries[-1]["groups"][0]["n"] == 8
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--dataset", "nope"], "KIND:PATH"),
     (["--dataset", "mask:/no/such/folder", "--model", "none"], "not found"),
@@ -54,9 +74,10 @@ def test_eval_agd20k_with_every_default_baseline_prints_markdown(capsys, tiny_bu
     (["--dataset", "MASK", "--model", "none", "--restart"], "--restart needs --report"),
     (["--dataset", "MASK", "--model", "none", "--bootstrap", "0"], "--bootstrap must be at least 1"),
     (["--dataset", "MASK", "--model", "/no/bundle"], "no bundle"),
+    (["--dataset", "MASK", "--dataset", "MASK", "--model", "none", "--report", "REPORT"], "twice"),
 ])
 def test_bad_options_exit_2_with_one_line(capsys, mask_dataset, argv, message):
-    argv = [a.replace("MASK", f"mask:{mask_dataset}") for a in argv]
+    argv = [str(mask_dataset.parent / "r") if a == "REPORT" else a.replace("MASK", f"mask:{mask_dataset}") for a in argv]
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == ""
     assert err.startswith("uad-lite: error:") and message in err and err.count("\n") == 1

@@ -2,10 +2,14 @@
 
     uad-lite eval --dataset mask:PATH [--bundle BUNDLE|none] [--baseline NAME ...] [--text-field FIELD]
                   [--protocol mask|uad|locate] [--report DIR] [--json]
+
+``--dataset`` and ``--text-field`` repeat: every dataset is scored with every text field (one backbone load),
+and one overview table follows, e.g. both dev sets with both wordings beside the saliency baseline.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -14,23 +18,28 @@ from ..errors import ConfigError, UADError
 from ..runtime import PRECISIONS
 from .baselines import BASELINES
 
+POOLED = "pooled"
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="score the model beside its baselines on a benchmark (needs the eval extra)")
-    p.add_argument("--dataset", required=True, metavar="KIND:PATH",
-                   help="mask:FOLDER (images, masks, annotations.jsonl) or agd20k:FOLDER (AGD20K, or its Seen/Unseen)")
+    p.add_argument("--dataset", required=True, action="append", metavar="KIND:PATH",
+                   help="mask:FOLDER (images, masks, annotations.jsonl) or agd20k:FOLDER (AGD20K, or its Seen/Unseen); "
+                        "repeatable")
     p.add_argument("--bundle", "--model", dest="model", metavar="BUNDLE",
                    help="bundle folder (default: the default bundle); 'none' runs the baselines alone "
                         "(--model is the earlier name)")
     p.add_argument("--baseline", action="append", metavar="NAME",
                    help=f"a baseline to run beside the model, repeatable: {', '.join(BASELINES)}, or none "
                         "(default: every one that applies)")
-    p.add_argument("--text-field", metavar="FIELD",
-                   help="mask datasets: the row field holding the text, e.g. question (default: instruction)")
+    p.add_argument("--text-field", action="append", metavar="FIELD",
+                   help="mask datasets: the row field holding the text, e.g. question (default: instruction); "
+                        "repeatable")
     p.add_argument("--protocol", choices=("mask", "uad", "locate"),
                    help="mask datasets: mask; AGD20K: uad (the paper's, default) or locate (224 x 224, min-max)")
     p.add_argument("--report", type=Path, metavar="DIR",
-                   help="write summary.md/.csv/.json, items.csv and figure PNGs here; reruns resume from it")
+                   help="write summary.md/.csv/.json, items.csv and figure PNGs here (one subfolder per dataset "
+                        "and field when there are several); reruns resume from it")
     p.add_argument("--restart", action="store_true", help="discard the results already in --report")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--limit", type=int, metavar="N", help="evaluate only the first N items")
@@ -63,13 +72,17 @@ def _eval(args) -> int:
     from .baselines import build_methods
     from .datasets import open_dataset
     from .protocols import protocol_for
-    from .report import markdown, summarize, write_report
-    from .runner import evaluate, run_signature
-    from .store import MemoryStore, ResultStore
+    from .report import markdown, overview, summarize
 
     _check_options(args)
-    dataset = open_dataset(args.dataset, args.text_field)
-    protocol = protocol_for(dataset, args.protocol)
+    fields = args.text_field or [None]
+    runs = []
+    for spec, field in itertools.product(args.dataset, fields):
+        dataset = open_dataset(spec, field)
+        runs.append((spec, field, dataset, protocol_for(dataset, args.protocol)))
+    names = [run_name(spec, field) for spec, field, _, _ in runs]
+    if args.report and len(set(names)) < len(names):
+        raise ConfigError(f"--report needs one subfolder per dataset and field, but {names} names one twice")
     model = None if args.model == "none" else load(args.model, num_threads=args.threads, precision=args.precision,
                                                    max_side=args.max_side)
     baselines = args.baseline
@@ -80,22 +93,58 @@ def _eval(args) -> int:
     methods = build_methods(model, baselines, num_threads=args.threads)
     if not methods:
         raise ConfigError("nothing to evaluate: --model none and --baseline none")
+    summaries, evaluations = [], []
+    for spec, field, dataset, protocol in runs:
+        report = args.report / run_name(spec, field) if args.report and len(runs) > 1 else args.report
+        evaluation, summary, written = _evaluate_one(args, dataset, protocol, model, methods, report)
+        summaries.append(summary)
+        evaluations.append(evaluation)
+        if args.json:
+            continue
+        if len(runs) == 1:
+            print(markdown(summary))
+        if report:
+            print(f"report written to {report}: " + ", ".join(p.name for p in written))
+    if len(runs) > 1 and len({r[3].name for r in runs}) == 1:
+        summaries.append(summarize(pooled(evaluations), resamples=args.bootstrap, seed=args.seed))
+    if args.json:
+        print(json.dumps(summaries[0] if len(runs) == 1 else summaries, indent=2))
+    elif len(runs) > 1:
+        print(overview(summaries))
+    return 0
+
+
+def pooled(evaluations: list) -> "Evaluation":
+    """Every scored item of several runs of one protocol as one split, ``pooled``: the decision row."""
+    from .runner import Evaluation
+
+    first = evaluations[0]
+    records = [dict(r, split=POOLED) for e in evaluations for r in e.scored]
+    run = dict(first.run, dataset={"kind": "all", "text_field": "all", "items": len(records)})
+    return Evaluation(None, first.protocol, first.methods, records, [], run)
+
+
+def run_name(spec: str, field: str | None) -> str:
+    """A report subfolder's name for one dataset and text field: ``umd-i-question``."""
+    name = Path(spec.partition(":")[2]).resolve().name or "dataset"
+    return f"{name}-{field}" if field else name
+
+
+def _evaluate_one(args, dataset, protocol, model, methods, report: Path | None) -> tuple:
+    """Score `methods` on one dataset (resuming from `report` when given): the evaluation, its summary and the
+    files written."""
+    from .report import summarize, write_report
+    from .runner import evaluate, run_signature
+    from .store import MemoryStore, ResultStore
+
     if dataset.skipped:
         print(f"uad-lite: note: {len(dataset.skipped)} images have no ground truth and are left out "
               f"(first: {dataset.skipped[0]})", file=sys.stderr)
-    if args.report:
-        store = ResultStore(args.report, run_signature(dataset, protocol, model, methods), restart=args.restart)
+    if report:
+        store = ResultStore(report, run_signature(dataset, protocol, model, methods), restart=args.restart)
     else:
         store = MemoryStore()
-    evaluation = evaluate(dataset, protocol, methods, model, store, n_figures=args.figures if args.report else 0,
+    evaluation = evaluate(dataset, protocol, methods, model, store, n_figures=args.figures if report else 0,
                           seed=args.seed, limit=args.limit)
     summary = summarize(evaluation, resamples=args.bootstrap, seed=args.seed)
-    if args.report:
-        written = write_report(evaluation, args.report, summary)
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(markdown(summary))
-        if args.report:
-            print(f"report written to {args.report}: " + ", ".join(p.name for p in written))
-    return 0
+    return evaluation, summary, (write_report(evaluation, report, summary) if report else [])

@@ -118,6 +118,38 @@ def markdown(summary: dict, figures: list[str] = ()) -> str:
     return "\n".join(lines)
 
 
+OVERVIEW_METRICS = ("peak_hit", "auc")  # the overview's columns where a protocol has them
+
+
+def overview(summaries: list[dict]) -> str:
+    """One table over several runs (datasets x text fields): per split, each method's mean and interval of
+    the key metrics, and the model's paired difference to each baseline (✓ where it excludes 0)."""
+    metrics = [k for k in OVERVIEW_METRICS if k in summaries[0]["metrics"]] or summaries[0]["metrics"]
+    methods = summaries[0]["methods"]
+    baselines = [m for m in methods if m != MODEL] if MODEL in methods else []
+    boot, run = summaries[0]["bootstrap"], summaries[0]["run"]
+    columns = [f"{m} {LABELS[k]}" for m in methods for k in metrics]
+    columns += [f"model - {b} {LABELS[k]}" for b in baselines for k in metrics]
+    lines = [f"{_method_label(MODEL, run) if run.get('model') else 'baselines only'}: mean [{boot['level']:.0%} "
+             f"bootstrap interval] over items ({boot['resamples']} resamples, seed {boot['seed']}); model minus "
+             "baseline intervals are paired, ✓ where they exclude 0 on the model's side.",
+             "", "| dataset | text | split | n | " + " | ".join(columns) + " |", "|---" * (len(columns) + 4) + "|"]
+    for summary in summaries:
+        data = summary["run"]["dataset"]
+        name = Path(data["path"]).name if data.get("path") else data["kind"]
+        for group in summary["groups"]:
+            cells = [f"{_number(group['scores'][m][k]['mean'])} [{_number(group['scores'][m][k]['low'])}, "
+                     f"{_number(group['scores'][m][k]['high'])}]" for m in methods for k in metrics]
+            for b in baselines:
+                for k in metrics:
+                    d = group["vs"][b][k]
+                    cells.append(f"{_number(d['diff'], True)} [{_number(d['low'], True)}, {_number(d['high'], True)}]"
+                                 f"{' ✓' if d['better'] else ''}")
+            lines.append(f"| {name} | {data.get('text_field', '')} | {group['split']} | {group['n']} | "
+                         + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _csv(rows: list[list]) -> str:
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="\n").writerows(rows)
