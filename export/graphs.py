@@ -12,13 +12,12 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from uad_lite.errors import WeightsError
+from uad_lite.nn.headconfig import LEAKY_SLOPE, NORM_EPS, feature_scale
 
 from .weights import check_layer
 
 OPSET = 17
 DINOV2_LN_EPS = 1e-6
-LEAKY_SLOPE = 0.02  # uad_lite.nn.head.LEAKY_SLOPE
-NORM_EPS = 1e-6     # uad_lite.nn.head.NORM_EPS
 
 
 class _Graph:
@@ -145,8 +144,8 @@ def film_head_graphs(state: dict, config: dict) -> tuple[onnx.ModelProto, onnx.M
     Stem: features B x C x rows x cols -> the first convolution. Query: (stem, text N x D) -> logits
     N x 1 x rows x cols: per layer FiLM ``(1 + gamma(t)) * x + beta(t)``, then LeakyReLU and the next
     convolution, nothing after the last FiLM. `config` is the head section of a checkpoint's config
-    (``in_channels``, ``lang_dim``, ``filters``, ``kernels``, optionally ``normalize``: each patch's
-    features scaled to length ``sqrt(in_channels)`` first).
+    (``in_channels``, ``lang_dim``, ``filters``, ``kernels``, optionally ``normalize``: how the features
+    are scaled first, one of :data:`uad_lite.nn.headconfig.FEATURE_SCALES`).
     """
     filters, kernels = list(config["filters"]), list(config["kernels"])
     if len(filters) != len(kernels) or not filters:
@@ -157,8 +156,12 @@ def film_head_graphs(state: dict, config: dict) -> tuple[onnx.ModelProto, onnx.M
                              f"the config says {out} filters of {k} x {k}")
     stem = _Graph("film_head_stem")
     x = "features"
-    if config.get("normalize"):
-        norm = stem.op("Max", stem.op("ReduceL2", x, axes=[1], keepdims=1), stem.const(NORM_EPS))
+    scale = feature_scale(config.get("normalize", "none"))
+    if scale != "none":
+        length = stem.op("ReduceL2", x, axes=[1], keepdims=1)
+        if scale == "image":
+            length = stem.op("ReduceMean", length, axes=[2, 3], keepdims=1)
+        norm = stem.op("Max", length, stem.const(NORM_EPS))
         x = stem.op("Mul", stem.op("Div", x, norm), stem.const(float(config["in_channels"]) ** 0.5))
     stem.nodes.append(helper.make_node("Identity", [_conv(stem, x, state["convs.0.weight"],
                                                           state["convs.0.bias"])], ["stem"]))

@@ -27,7 +27,7 @@ from uad_lite.export import builder, weights  # noqa: E402
 TEXTS = ["handle of the cup -- region to grasp and lift", "head of the cat -- region to pet", "saucer",
          "the spout of the kettle -- region to pour water from into a cup"]
 DIM, LANG, HEADS = 48, 24, 6
-HEAD = {"in_channels": DIM, "lang_dim": LANG, "filters": [12, 6, 1], "kernels": [5, 1, 3], "normalize": True}  # not the default's
+HEAD = {"in_channels": DIM, "lang_dim": LANG, "filters": [12, 6, 1], "kernels": [5, 1, 3], "normalize": "image"}  # not the default's
 
 
 def _tiny_weights(root):

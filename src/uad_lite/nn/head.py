@@ -2,38 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import torch
 from torch import nn
 
-LEAKY_SLOPE = 0.02
-NORM_EPS = 1e-6
+from .headconfig import LEAKY_SLOPE, NORM_EPS, HeadConfig
 
-
-@dataclass(frozen=True)
-class HeadConfig:
-    """Shape of the head; defaults are the released ``Conv2DFiLMNet(filters=[256, 64, 1], kernels=[3, 3, 1])``.
-
-    `normalize` scales each patch's feature vector to length ``sqrt(in_channels)`` before the first
-    convolution: rendered views and photos give DINOv2 patch features of different norms (a median of 50
-    in the rendered rooms, 36-53 per photo in the dev set), and the head should see what a patch shows,
-    not how strongly.
-    """
-
-    in_channels: int = 384
-    lang_dim: int = 384
-    filters: tuple[int, ...] = (256, 64, 1)
-    kernels: tuple[int, ...] = (3, 3, 1)
-    normalize: bool = False
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "HeadConfig":
-        return cls(d["in_channels"], d["lang_dim"], tuple(d["filters"]), tuple(d["kernels"]),
-                   bool(d.get("normalize", False)))
+__all__ = ["FiLM", "FiLMHead", "HeadConfig", "LEAKY_SLOPE", "NORM_EPS", "scale_features"]
 
 
 class FiLM(nn.Module):
@@ -80,9 +54,7 @@ class FiLMHead(nn.Module):
 
     def stem(self, features: torch.Tensor) -> torch.Tensor:
         """B x C x rows x cols features -> the first convolution's output, before FiLM."""
-        if self.config.normalize:
-            features = nn.functional.normalize(features, dim=1, eps=NORM_EPS) * self.config.in_channels ** 0.5
-        return self.convs[0](features)
+        return self.convs[0](scale_features(features, self.config.normalize))
 
     def query(self, stem: torch.Tensor, lang: torch.Tensor) -> torch.Tensor:
         """Stem output (batch 1 or B) and B instruction embeddings -> B x 1 x rows x cols logits."""
@@ -96,3 +68,21 @@ class FiLMHead(nn.Module):
 
     def forward(self, features: torch.Tensor, lang: torch.Tensor) -> torch.Tensor:
         return self.query(self.stem(features), lang)
+
+
+def _patch_lengths(features: torch.Tensor) -> torch.Tensor:
+    return features.norm(dim=1, keepdim=True).clamp_min(NORM_EPS)
+
+
+def _image_length(features: torch.Tensor) -> torch.Tensor:
+    return features.norm(dim=1, keepdim=True).mean(dim=(2, 3), keepdim=True).clamp_min(NORM_EPS)
+
+
+_DIVISORS = {"patch": _patch_lengths, "image": _image_length}  # FEATURE_SCALES other than "none"
+
+
+def scale_features(features: torch.Tensor, scale: str) -> torch.Tensor:
+    """B x C x rows x cols features scaled as HeadConfig.normalize names (see FEATURE_SCALES)."""
+    if scale == "none":
+        return features
+    return features / _DIVISORS[scale](features) * features.shape[1] ** 0.5

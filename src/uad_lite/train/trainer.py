@@ -60,7 +60,7 @@ class TrainConfig:
 
 
 ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0,
-             model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1), normalize=True)),
+             model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1), normalize="patch")),
              cache=CacheConfig(slots=10, negatives=2))
 
 # The released code's and the paper's hyper-parameters (see docs/training.md), and this project's default,
