@@ -182,3 +182,40 @@ def test_an_image_over_the_pixel_cap_is_refused_from_its_header(tiny_bundle, tmp
         (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + header + chunk(b"IEND", b""))
         assert_one_line_error(run("query", tmp_path / "huge.png", "handle", "--bundle", tiny_bundle.path),
                               "megapixels, the most uad-lite accepts")
+
+
+def test_outputs_are_never_written_through_links_fifos_or_left_half_written(tiny_bundle, tmp_path):
+    """--out onto a link (to a file, or dangling) or a FIFO is refused before anything runs, the link's
+    target untouched; a write that fails half way leaves the previous file whole and no temporary."""
+    import uad_lite
+    from uad_lite import maps
+
+    b = ["--bundle", tiny_bundle.path]
+    target = tmp_path / "precious.png"
+    target.write_bytes(b"precious")
+    (tmp_path / "link.png").symlink_to(target)
+    (tmp_path / "dangling.npy").symlink_to(tmp_path / "nowhere.npy")
+    os.mkfifo(tmp_path / "pipe.png")
+    assert_one_line_error(run("query", COFFEE, "x", "--out", tmp_path / "link.png", *b), "is a symbolic link")
+    assert_one_line_error(run("query", COFFEE, "x", "--npy", tmp_path / "dangling.npy", *b), "is a symbolic link")
+    assert_one_line_error(run("query", COFFEE, "x", "--out", tmp_path / "pipe.png", *b), "not a regular file")
+    assert_one_line_error(run("query", tmp_path / "pipe.png", "x", *b), "not a regular file")
+    assert target.read_bytes() == b"precious" and not (tmp_path / "nowhere.npy").exists()
+
+    result = uad_lite.load(tiny_bundle.path).affordance(COFFEE).query("handle")
+    result.save(tmp_path / "o.png")
+    whole = (tmp_path / "o.png").read_bytes()
+
+    def killed_half_way(path, bands, width, height):
+        with open(path, "wb") as f:
+            f.write(whole[:100])
+        raise OSError(28, "No space left on device")
+
+    original, maps.write_png = maps.write_png, killed_half_way
+    try:
+        with pytest.raises(Exception, match="No space left"):
+            result.save(tmp_path / "o.png")
+    finally:
+        maps.write_png = original
+    assert (tmp_path / "o.png").read_bytes() == whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling.npy", "link.png", "o.png", "pipe.png", "precious.png"]

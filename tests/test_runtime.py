@@ -258,3 +258,45 @@ def test_runtime_never_imports_torch(tiny_bundle):
     """)
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_load_opens_a_bundle_once_shares_its_graphs_across_max_side_and_can_let_them_go(tiny_bundle, tmp_path,
+                                                                                       monkeypatch):
+    """1000 calls open the bundle (and parse its manifest) once; six `max_side` values share one set of
+    graphs; the cache is bounded; close() lets the graphs go and the next load opens the bundle again."""
+    import shutil
+
+    from uad_lite import runtime
+    from uad_lite.bundle import Bundle
+
+    folders = []
+    for i in range(runtime.MODEL_CACHE_SIZE + 1):
+        folders.append(tmp_path / f"b{i}")
+        shutil.copytree(tiny_bundle.path, folders[-1])
+    opened = []
+    real_open = Bundle.open.__func__
+    monkeypatch.setattr(Bundle, "open", classmethod(lambda cls, *a, **k: opened.append(a) or real_open(cls, *a, **k)))
+    model = uad_lite.load(folders[0], num_threads=1)
+    for _ in range(1000):
+        assert uad_lite.load(folders[0], num_threads=1) is model
+    assert len(opened) == 1
+    views = [uad_lite.load(folders[0], num_threads=1, max_side=side) for side in (112, 140, 168, 196, 252, 280)]
+    assert len(opened) == 1 and all(v._backbone is model._backbone for v in views)
+    assert [v.preprocess.max_side for v in views] == [112, 140, 168, 196, 252, 280]
+    assert uad_lite.load(folders[0], num_threads=1, max_side=140) is views[1]
+    assert views[1].affordance(COFFEE).features.grid != model.affordance(COFFEE).features.grid
+
+    for folder in folders[1:]:
+        uad_lite.load(folder, num_threads=1)
+    assert len(runtime._MODELS) <= runtime.MODEL_CACHE_SIZE
+    with uad_lite.load(folders[1], num_threads=1) as second:
+        second.affordance(COFFEE)
+    with pytest.raises(ConfigError, match="was closed"):
+        second.affordance(COFFEE)
+    assert uad_lite.load(folders[1], num_threads=1) is not second
+    last = uad_lite.load(folders[-1], num_threads=1, max_side=112)
+    runtime.clear_cache()
+    assert len(runtime._MODELS) == 0
+    with pytest.raises(ConfigError, match="was closed"):
+        last.affordance(COFFEE)
+    assert views[0].affordance(COFFEE).query("handle").shape == (400, 600)  # let go by the cache, not closed

@@ -81,3 +81,19 @@ def test_a_safetensors_file_without_the_state_is_refused(tmp_path):
     save_file({"w": torch.ones(2)}, str(tmp_path / "plain.safetensors"))
     with pytest.raises(WeightsError, match="not a uad-lite checkpoint"):
         load_state(tmp_path / "plain.safetensors")
+
+
+def test_deeply_nested_metadata_and_a_policy_checkpoint_without_its_fields_are_typed_errors(tmp_path):
+    from safetensors.torch import save_file
+
+    from uad_lite.errors import ConfigError
+    from uad_lite.nn.statefile import FORMAT, FORMAT_VERSION, METADATA_KEY
+    from uad_lite.robot.policy.train import load_checkpoint
+
+    doc = '{"format": "%s", "format_version": %d, "state": %s}' % (FORMAT, FORMAT_VERSION, "[" * 50_000 + "]" * 50_000)
+    save_file({"x": torch.zeros(1)}, str(tmp_path / "deep.pt"), metadata={METADATA_KEY: doc})
+    with pytest.raises(WeightsError, match="RecursionError"):
+        load_state(tmp_path / "deep.pt")
+    save_state(tmp_path / "policy.pt", {"task": "lift", "obs": "rgb", "step": 3})
+    with pytest.raises(ConfigError, match="is not a policy checkpoint .it lacks complete"):
+        load_checkpoint(tmp_path / "policy.pt")

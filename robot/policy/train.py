@@ -75,6 +75,10 @@ def recipe(name: str, **train) -> tuple[TrainConfig, dict]:
     return TrainConfig(**{**r.train, **train}), dict(r.model)
 
 
+# What every policy checkpoint holds (`Trainer.snapshot`); a file without them is refused, not half read.
+CHECKPOINT_KEYS = ("task", "obs", "complete", "step", "train_config", "model", "model_config", "history")
+
+
 def load_checkpoint(path: Path) -> dict:
     """A policy checkpoint (a `uad_lite.nn.statefile`: no pickle, no code run from the file)."""
     from ...nn.statefile import load_state
@@ -83,9 +87,13 @@ def load_checkpoint(path: Path) -> dict:
     if not path.is_file():
         raise errors.ConfigError(f"no policy checkpoint at {path} (train it with `uad-lite robot train`)")
     try:
-        return load_state(path)
+        state = load_state(path)
     except errors.WeightsError as e:
         raise errors.ConfigError(f"unreadable policy checkpoint: {e}") from None
+    missing = [k for k in CHECKPOINT_KEYS if k not in state]
+    if missing or not isinstance(state["complete"], bool):
+        raise errors.ConfigError(f"{path} is not a policy checkpoint (it lacks {', '.join(missing) or 'a true/false complete'})")
+    return state
 
 
 def check_observation_version(state: dict, path: Path) -> None:

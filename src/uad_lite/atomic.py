@@ -21,13 +21,15 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path beside `path` (its folder is made); when the block ends it is synced and renamed onto
     `path`, or removed if the block raised.
 
-    The temporary name is hidden and ends in ``.tmp`` (``.NAME.PID-XXXXXXXX.tmp``), so no glob for the real
+    A link at `path` is replaced, never written through. The temporary name is hidden and ends in ``.tmp`` (``.NAME.PID-XXXXXXXX.tmp``), so no glob for the real
     files matches a leftover of a killed process; writers that pick a format by the suffix need it named
     (``savefig(tmp, format="png")``, ``image.save(tmp, format="GIF")``, ``np.save`` to an open file).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    # Made here, new (never a link or a file someone put there first): the writer fills this very file.
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o666))
     try:
         yield tmp
         with open(tmp, "rb") as f:

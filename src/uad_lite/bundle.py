@@ -19,6 +19,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+from .atomic import write_atomic
 from .errors import BundleError, BundleVerificationError, ConfigError
 
 FORMAT = "uad-lite-bundle"
@@ -139,11 +140,7 @@ class Bundle:
             raise BundleVerificationError(f"bundle {self.path}: {name} does not match its size and sha256 in the "
                                           f"manifest (damaged or altered); rebuild the bundle")
         with contextlib.suppress(OSError):  # a read-only cache only costs the next process a hash
-            stamp = _stamp_path(path)
-            stamp.parent.mkdir(parents=True, exist_ok=True)
-            partial = stamp.with_name(f".{stamp.name}.{os.getpid()}")
-            partial.write_text(f"{meta['sha256']} {before}")
-            partial.replace(stamp)
+            write_atomic(_stamp_path(path), f"{meta['sha256']} {before}")
         return data
 
     def is_verified(self, name: str) -> bool:

@@ -12,6 +12,7 @@ import importlib
 import json
 import logging
 import sys
+import tempfile
 from pathlib import Path
 
 from .errors import ConfigError, UADError
@@ -84,20 +85,23 @@ def add_parser(sub) -> None:
 
 
 def check_output(path: Path, option: str) -> None:
-    """Raise ConfigError unless `path` can be written (its folder exists and takes files): checked before a
-    command computes anything, so a bad path costs nothing."""
+    """Raise ConfigError unless `path` can be written: checked before a command computes anything, so a bad
+    path costs nothing. The file is written beside `path` and renamed onto it (`uad_lite.atomic`), so the
+    check touches no file at `path`; a link, a FIFO or a device there is refused."""
+    if path.is_symlink():
+        raise ConfigError(f"{option} {path} is a symbolic link; uad-lite writes no file through a link (name "
+                          "its target, or remove the link)")
     if path.is_dir():
         raise ConfigError(f"{option} {path} is a folder, not a file")
+    if path.exists() and not path.is_file():
+        raise ConfigError(f"{option} {path} is not a regular file (a FIFO or a device?)")
     if not path.parent.is_dir():
         raise ConfigError(f"{option} {path}: the folder {path.parent} does not exist")
-    existed = path.exists()
     try:
-        with open(path, "ab"):
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"):
             pass
     except OSError as e:
         raise ConfigError(f"{option} {path} cannot be written: {e.strerror}") from None
-    if not existed:
-        path.unlink()
 
 
 def _query(args) -> int:
@@ -123,8 +127,11 @@ def _query(args) -> int:
     if args.npy:
         import numpy as np
 
+        from .atomic import atomic_path
+
         try:
-            np.save(args.npy, result.array)
+            with atomic_path(args.npy) as tmp, open(tmp, "wb") as f:
+                np.save(f, result.array)
         except OSError as e:
             raise ConfigError(f"cannot write the map to {args.npy}: {e.strerror or e}") from None
     x, y = result.peak()

@@ -12,6 +12,7 @@ from typing import Iterator
 import numpy as np
 from PIL import Image
 
+from .atomic import atomic_path
 from .errors import ConfigError
 from .image import BAND_PIXELS
 
@@ -126,12 +127,15 @@ class AffordanceMap:
         """Write the overlay to an image file (PNG, JPEG, ... by extension: `OVERLAY_FORMATS`). A PNG is
         written a band of rows at a time, so a huge map needs no second copy of the image."""
         fmt = overlay_format(path)
+        if not Path(path).parent.is_dir():
+            raise ConfigError(f"cannot write the overlay to {path}: the folder {Path(path).parent} does not exist")
         try:
-            if fmt == "PNG":
-                h, w = self.array.shape
-                write_png(path, overlay_bands(self.image, self.array, alpha, self._vmax(normalize)), w, h)
-            else:
-                self.overlay(alpha, normalize).save(path, format=fmt)
+            with atomic_path(path) as tmp:  # a killed write leaves the old file or none, never half a one
+                if fmt == "PNG":
+                    h, w = self.array.shape
+                    write_png(tmp, overlay_bands(self.image, self.array, alpha, self._vmax(normalize)), w, h)
+                else:
+                    self.overlay(alpha, normalize).save(tmp, format=fmt)
         except OSError as e:
             raise ConfigError(f"cannot write the overlay to {path}: {e.strerror or e}") from None
 

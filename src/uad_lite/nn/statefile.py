@@ -57,8 +57,8 @@ def load_state(path: str | os.PathLike) -> dict:
         if doc.get("format") != FORMAT or doc.get("format_version") != FORMAT_VERSION:
             raise ValueError(f"format {doc.get('format')!r} version {doc.get('format_version')!r}")
         state = _decode(doc["state"], tensors)
-    except (SafetensorError, OSError, ValueError, KeyError, TypeError, AttributeError) as e:
-        raise WeightsError(f"{path} is not a uad-lite checkpoint ({type(e).__name__}: {e})") from None
+    except (SafetensorError, OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as e:
+        raise WeightsError(f"{path} is not a uad-lite checkpoint ({type(e).__name__}: {str(e)[:200]})") from None
     if not isinstance(state, dict):
         raise WeightsError(f"{path} is not a uad-lite checkpoint (its state is not a table)")
     return state

@@ -121,10 +121,11 @@ class _CacheWriter:
             self.done = meta["done"]
         else:
             self.done = 0
-            np.save(folder / "embeddings.npy", np.asarray(embed(instructions), np.float32))
+            with atomic_path(folder / "embeddings.npy") as tmp, open(tmp, "wb") as f:
+                np.save(f, np.asarray(embed(instructions), np.float32))
             write_json(folder / "instructions.json", instructions)
             write_json(folder / "tasks.json", tasks)
-            (folder / "scenes.jsonl").write_text("")
+            write_atomic(folder / "scenes.jsonl", "")
             write_json(meta_path, {**self.identity, "done": 0})
         mode = "r+" if self.done else "w+"
         rows, cols = grid
