@@ -142,3 +142,86 @@ def test_answer_parser(text):
     assert 0 < len(answer) <= MAX_INSTRUCTIONS and isinstance(problems, list)
     for instruction, colour in answer.items():
         assert colour in COLOURS and instruction.strip() and len(instruction) <= MAX_INSTRUCTION_CHARS
+
+
+TEXT_KEYS = ["kind", "model", "dim", "dimensions", "base_url", "api_key", "file", "tokenizer", "max_length", "name",
+             "provenance", "normalize", "headers", "url"]
+TEXT_VALUES = (st.sampled_from(["onnx", "openai", "text_encoder.onnx", "tokenizer.json", "http://127.0.0.1:9/v1",
+                                "sk-key", 8, 384, None, 1e300, -1, True]) | JSON)
+
+
+@FUZZ
+@given(section=st.dictionaries(st.sampled_from(TEXT_KEYS), TEXT_VALUES, max_size=6))
+def test_manifest_text_encoder_section(fuzz_bundle, section):
+    """Any text-encoder section: a BundleError, or one that names no server or key and a known kind."""
+    folder, manifest = fuzz_bundle
+    edited = json.loads(json.dumps(manifest))
+    edited["text_encoder"] = section
+    (folder / "manifest.json").write_text(json.dumps(edited))
+    try:
+        bundle = Bundle.open(folder)
+    except BundleError:
+        return
+    spec = bundle.manifest["text_encoder"]
+    assert spec["kind"] in ("onnx", "openai") and not {"base_url", "api_key", "headers", "url"} & set(spec)
+    assert isinstance(spec.get("dim", 1), int) and spec.get("dim", 1) >= 1
+
+
+@pytest.fixture(scope="module")
+def demo_server(tiny_bundle):
+    import threading
+
+    import uad_lite
+    from uad_lite.demo.server import Demo, DemoServer, Limits
+
+    demo = Demo(uad_lite.load(tiny_bundle.path, num_threads=1),
+                Limits(max_upload_bytes=4096, max_json_bytes=1024, read_seconds=0.5, idle_seconds=0.5))
+    server = DemoServer(demo, "127.0.0.1", 0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield server
+    server.shutdown()
+    server.server_close()
+
+
+METHODS = st.sampled_from(["GET", "POST", "PUT", "HEAD", "DELETE", "OPTIONS", "G\x00T", ""])
+PATHS = st.sampled_from(["/", "/api/info", "/api/images", "/api/images/0123456789abcdef/query",
+                         "/api/images/0123456789abcdef/map.npy", "/examples/coffee.png", "/%00", "//..//", "*"])
+LENGTHS = st.sampled_from(["-1", "0", "5", "+5", "1e3", " 7", "99999999999999999999", "", "0x10"])
+HEADER_NAMES = st.sampled_from(["Content-Type", "Origin", "Sec-Fetch-Site", "Transfer-Encoding", "Host", "Expect"])
+HEADER_VALUES = st.sampled_from(["application/json", "image/png", "text/plain", "chunked", "cross-site",
+                                 "same-origin", "http://evil.example", "127.0.0.1", "100-continue", ""])
+BODIES = st.one_of(st.binary(max_size=64), JSON.map(lambda v: json.dumps(v).encode()),
+                   st.integers(1, 5000).map(lambda n: b"[" * n + b"]" * n))
+
+
+@FUZZ
+@given(method=METHODS, path=PATHS, length=st.none() | LENGTHS,
+       headers=st.lists(st.tuples(HEADER_NAMES, HEADER_VALUES), max_size=4), body=BODIES)
+def test_server_request_parser(demo_server, method, path, length, headers, body):
+    """Any request line, headers, length and body: one HTTP answer of a known status (never a 500), within
+    the server's read deadline, and the server keeps serving."""
+    import socket
+
+    lines = [f"{method} {path} HTTP/1.1", "Host: 127.0.0.1"] + [f"{k}: {v}" for k, v in headers]
+    if length is not None:
+        lines.append(f"Content-Length: {length}")
+    with socket.create_connection(demo_server.server_address[:2], timeout=10) as sock:
+        sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode("latin-1") + body)
+        try:
+            sock.shutdown(socket.SHUT_WR)
+        except OSError:
+            pass
+        answer = b""
+        try:
+            while chunk := sock.recv(65536):
+                answer += chunk
+        except ConnectionResetError:
+            pass
+    if answer.startswith(b"HTTP/"):
+        status = int(answer.split(b" ", 2)[1])
+        assert status in {200, 400, 403, 404, 405, 408, 411, 413, 415, 501, 503}, answer[:300]
+    elif answer:  # a request line without a method reads as HTTP/0.9: the standard library's bare 400 page
+        assert b"Error code: 400" in answer, answer[:300]
+    with socket.create_connection(demo_server.server_address[:2], timeout=10) as sock:
+        sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+        assert sock.recv(12).startswith(b"HTTP/1.")

@@ -208,7 +208,7 @@ class Bundle:
         except ConfigError as e:
             raise BundleError(f"{where}: bad preprocess section: {e}") from None
         kind = m["text_encoder"].get("kind")
-        if kind not in TEXT_ENCODER_FILES:
+        if not isinstance(kind, str) or kind not in TEXT_ENCODER_FILES:
             raise BundleError(f"{where} names an unknown text encoder kind {kind!r}")
         extra = sorted(set(m["text_encoder"]) - TEXT_ENCODER_KEYS[kind])
         if extra:
