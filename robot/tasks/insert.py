@@ -1,10 +1,12 @@
 """Insert: pick up the marker lying on the table, hold it upright over the pencil holder and drop it in.
 
 Keyframes: reach, grasp, lift, hold upright over the opening, lower in and let go, slide the fingers back.
-Scene: a marker and a carrot lying along x at (0.5, -0.12) and (0.5, -0.02) (swapped at random, each moved
-within +-1.5 cm in x) and a pencil holder at (0.55, 0.18) moved within +-3 cm in x and y. Settings:
-``instance`` a white, thicker, longer marker; ``category`` a coffee cup instead of the holder; ``instruction``
-insert the carrot instead.
+Scene: a marker and another long object (role ``other``) lying along x at (0.5, -0.12) and (0.5, -0.02)
+(swapped at random, each moved within +-1.5 cm in x) and a pencil holder at (0.55, 0.18) moved within +-3 cm in x
+and y. The other object is a screwdriver (a distractor) except in ``instruction``, where it is a carrot (both
+from the procedural factory; the carrot is in no demonstration). Settings: ``instance`` a white, longer marker
+(as thick as the training one); ``category`` a coffee cup instead of the holder; ``instruction`` insert the
+carrot instead.
 Success: after release, the object's lower end is inside the container's cavity (within the inner radius,
 between the base and the rim), the object stands in it (axis within 45 degrees of vertical), and the gripper
 no longer touches it.
@@ -40,19 +42,21 @@ class InsertTask(Task):
 
     def build(self, spec, setting: str) -> Scene:
         marker = objects.add_marker(spec, "marker", variant=1 if setting == "instance" else 0)
-        carrot = objects.add_carrot(spec, "carrot")
+        other = objects.add_carrot(spec, "other") if setting == "instruction" else \
+            objects.add_procedural(spec, "other", objects.SCREWDRIVER, free=False)
         holder = objects.add_cup(spec, "holder") if setting == "category" else objects.add_pencil_holder(spec, "holder")
-        item = carrot if setting == "instruction" else marker
+        item = other if setting == "instruction" else marker
         n, h = item.kind, holder.kind
-        steps = [Step(f"body of the {n} -- region to grasp and lift", f"{item.name}/{n}")] * 3 + \
+        body = "root" if item is other else n  # the carrot's body is its root, not its leaves
+        steps = [Step(f"body of the {n} -- region to grasp and lift", f"{item.name}/{body}")] * 3 + \
             [Step(f"opening of the {h} -- region to put the {n} into", f"holder/{h}")] * 3
         # reach, grasp, lift; hold it upright above the holder, insert, move the gripper away
-        return Scene({"marker": marker, "carrot": carrot, "holder": holder, "item": item}, steps)
+        return Scene({"marker": marker, "other": other, "holder": holder, "item": item}, steps)
 
     def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
         swap = bool(draw_arrangement(rng, self.arrangements, arrangement))
-        slots = {"marker": (0.5, -0.02 if swap else -0.12), "carrot": (0.5, -0.12 if swap else -0.02)}
+        slots = {"marker": (0.5, -0.02 if swap else -0.12), "other": (0.5, -0.12 if swap else -0.02)}
         layout = {"swapped": swap}
         for role, centre in slots.items():
             xy = jitter(rng, centre, (0.015, 0.0))

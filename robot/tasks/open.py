@@ -1,8 +1,8 @@
 """Open: grasp the handle of a cabinet's revolute door and pull the door open.
 
 Scene: a cabinet whose front is at (0.62, 0), moved uniformly within +-5 cm in x and y and turned within
-+-15 degrees about z. Settings: ``instance`` is another cabinet (other size, colours, handle, hinge on the
-other side), ``category`` a small fridge; there is no novel-instruction setting (as in the paper).
++-15 degrees about z. Settings: ``instance`` is another cabinet (other size, legs, colours and handle, hinged on
+the same side: it opens the way the demonstrations teach), ``category`` a small fridge; there is no novel-instruction setting (as in the paper).
 Success: the door's hinge angle is at least 45 degrees.
 """
 

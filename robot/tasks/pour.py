@@ -1,7 +1,9 @@
 """Pour: grasp a bottle from the side, bring its opening next to the bowl, tilt it to pour into the bowl.
 
-Scene: a bottle, a bowl and a pot plant. Bottle at (0.45, 0) and the two containers at (0.5, +-0.2), each moved
-uniformly within +-5 cm in x and +-3 cm in y; bowl and plant swap sides at random.
+Scene: a bottle, a bowl and another object (role ``other``). Bottle at (0.58, 0), the bowl and the other object
+at (0.6, +-0.2), each moved uniformly within +-5 cm in x and +-3 cm in y; they swap sides at random. The other
+object is a jar (a distractor) except in ``instruction``, where it is a potted plant with visible soil (both from
+the procedural factory; the plant is in no demonstration).
 Settings: ``instance`` uses LIBERO's wine bottle and another bowl, ``category`` robosuite's soda can, and
 ``instruction`` asks to water the plant instead. Each step's instruction names the region it is about, in the
 affordance model's "part -- purpose" form.
@@ -41,20 +43,21 @@ class PourTask(Task):
         vessel = {"instance": objects.add_wine_bottle, "category": objects.add_robosuite_can}.get(
             setting, objects.add_robosuite_bottle)(spec, "vessel")
         bowl = objects.add_bowl(spec, "bowl", variant=1 if setting == "instance" else 0)
-        plant = objects.add_pot_plant(spec, "plant")
-        target = plant if setting == "instruction" else bowl
+        if setting == "instruction":
+            other = target = objects.add_potted_plant(spec, "other")
+            into = Step(f"soil of the {other.kind} -- region to water", "other/soil")
+        else:
+            other, target = objects.add_procedural(spec, "other", objects.JAR, free=False), bowl
+            into = Step("inside of the bowl -- region to pour liquid into", "bowl/bowl")
         n = vessel.kind
-        target_part = "plant/soil" if target is plant else "bowl/bowl"
-        into = "soil of the plant -- region to water" if target is plant else \
-            "inside of the bowl -- region to pour liquid into"
         steps = [Step(f"body of the {n} -- region to grasp and hold", f"vessel/{n}")] * 2 + \
-            [Step(into, target_part)] * 2  # reach, grasp; bring the opening over the target, tilt
-        return Scene({"vessel": vessel, "bowl": bowl, "plant": plant, "target": target}, steps)
+            [into] * 2  # reach, grasp; bring the opening over the target, tilt
+        return Scene({"vessel": vessel, "bowl": bowl, "other": other, "target": target}, steps)
 
     def randomize(self, env, rng, arrangement=None) -> dict:
         o = env.scene.objects
         swap = bool(draw_arrangement(rng, self.arrangements, arrangement))
-        spots = {"vessel": (0.58, 0.0), "bowl": (0.6, -0.2 if swap else 0.2), "plant": (0.6, 0.2 if swap else -0.2)}
+        spots = {"vessel": (0.58, 0.0), "bowl": (0.6, -0.2 if swap else 0.2), "other": (0.6, 0.2 if swap else -0.2)}
         layout = {"swapped": swap}
         for role, center in spots.items():
             xy = jitter(rng, center, (0.05, 0.03))

@@ -30,8 +30,8 @@ def test_arrangement_option_fixes_the_swap_and_keeps_the_rest_of_the_layout(pour
     other = pour_env.reset(seed=5, options={"arrangement": 1 - natural})[1]["layout"]
     assert other["swapped"] == (not drawn["layout"]["swapped"])
     assert other["vessel"] == drawn["layout"]["vessel"]  # the same draws, the containers' slots exchanged
-    assert np.allclose(np.abs(other["bowl"][1]), np.abs(drawn["layout"]["plant"][1]), atol=0.061)
-    assert np.sign(other["bowl"][1]) == np.sign(drawn["layout"]["plant"][1])
+    assert np.allclose(np.abs(other["bowl"][1]), np.abs(drawn["layout"]["other"][1]), atol=0.061)
+    assert np.sign(other["bowl"][1]) == np.sign(drawn["layout"]["other"][1])
     for bad in (2, -1, True, "0", 0.0):
         with pytest.raises(ConfigError, match="arrangements 0..1"):
             pour_env.reset(seed=5, options={"arrangement": bad})
