@@ -1,4 +1,4 @@
-"""``uad-lite robot demos|expert|render|train|eval|maps|study``: expert demonstrations, success rates, animations,
+"""``uad-lite robot demos|expert|render|train|eval|maps|ship|study``: expert demonstrations, success rates, animations,
 the keyframe policies (train, evaluate, the generalisation study) and the quality of their affordance maps.
 
 Light at import time: the simulator is imported only when a command runs.
@@ -87,12 +87,25 @@ def _add_policy_parsers(rsub, common) -> None:
     m.add_argument("--json", action="store_true", help="print the result as JSON")
     m.set_defaults(func=_maps)
 
+    sh = rsub.add_parser("ship", help="write a finished policy into the package: what `robot eval` uses when none "
+                                      "was trained")
+    sh.add_argument("--task", required=True, help="pour, open or insert")
+    sh.add_argument("--obs", default="affordance", help=obs_help + " (default affordance)")
+    sh.add_argument("--checkpoint", type=Path, help="default $UAD_LITE_HOME/robot/policies/<task>-<obs>.pt")
+    sh.add_argument("--note", required=True, help="how it was trained and whether it is final (kept in its JSON)")
+    sh.add_argument("--records", type=Path, nargs="*", default=[],
+                    help="evaluation records (`robot eval --record` files) whose success rates its JSON keeps")
+    sh.add_argument("--out", type=Path, help="folder of the shipped policies (default: the package's robot/policies)")
+    sh.set_defaults(func=_ship)
+
     s = rsub.add_parser("study", help="train every policy and evaluate it in every setting; table and bar chart")
     s.add_argument("--tasks", nargs="+", default=None, help="default: pour open insert")
     s.add_argument("--obs", nargs="+", default=None, help="default: affordance rgb dinov2 oracle geometry")
     s.add_argument("--trials", type=int, default=15, help="episodes per (task, setting, observation) (default 15)")
     s.add_argument("--train-seeds", type=int, nargs="+", default=[0], metavar="N",
                    help="train and evaluate every policy once per training seed; cells pool the runs (default 0)")
+    s.add_argument("--steps", type=int, default=None,
+                   help="optimiser steps per policy (default: the study recipe's 1500; fewer only for a pilot run)")
     s.add_argument("--out", type=Path, help="results folder (default $UAD_LITE_HOME/robot/study)")
     s.add_argument("--chart", type=Path, help="also write the bar chart here (PNG)")
     s.add_argument("--table", type=Path, help="also write the Markdown table here")
@@ -142,6 +155,20 @@ def _eval(args) -> int:
     return 0
 
 
+def _ship(args) -> int:
+    from .tasks import get_task
+
+    get_task(args.task)
+    _check_obs([args.obs])
+    from .policy import default_checkpoint
+    from .policy.shipped import ship_policy
+
+    result = ship_policy(args.checkpoint or default_checkpoint(args.task, args.obs), args.note, args.records,
+                         root=args.out)
+    print(f"{result['task']}-{result['obs']}: {result['bytes'] / 1e6:.1f} MB at {result['path']}")
+    return 0
+
+
 def _maps(args) -> int:
     from .policy.map_quality import format_table, map_quality
 
@@ -165,15 +192,19 @@ def _study(args) -> int:
         raise ConfigError(f"--train-seeds must be distinct seeds >= 0, got {args.train_seeds}")
     if args.chart is not None and args.chart.suffix.lower() != ".png":
         raise ConfigError(f"the chart is written as a PNG: give a .png path, got {args.chart}")
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     from .policy.observations import OBSERVATION_KINDS
     from .policy.study import default_study_dir, run_study, write_report
+    from .policy.train import TrainConfig
 
     out = args.out or default_study_dir()
     if args.report_only:
         report = write_report(out, args.trials, chart=args.chart, table=args.table, tasks=tasks)
     else:
         report = run_study(tasks, args.obs or list(OBSERVATION_KINDS), trials=args.trials, out_dir=out,
-                           bundle=args.bundle, chart=args.chart, table=args.table, train_seeds=args.train_seeds)
+                           bundle=args.bundle, chart=args.chart, table=args.table, train_seeds=args.train_seeds,
+                           train_config=TrainConfig(steps=args.steps) if args.steps else None)
     print(report["table"], end="")
     print(f"results in {report['out']}")
     return 0

@@ -18,8 +18,8 @@ import numpy as np
 
 from ... import errors
 from ...atomic import write_json
-from . import default_checkpoint
 from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask, observation_kind
+from .shipped import policy_checkpoint
 from .train import check_observation_version, load_checkpoint
 
 
@@ -121,7 +121,8 @@ def evaluate_policy(task: str, setting: str, kind: str, trials: int = 15, seed: 
     """Success rate of the trained policy of observation kind `kind` for `task` in `setting` over `trials` seeded
     episodes.
 
-    `checkpoint` defaults to the one `train_policy` writes for training seed `train_seed`.
+    `checkpoint` defaults to the one `train_policy` writes for training seed `train_seed`, or, where none was
+    trained, to the task's shipped policy (`shipped.policy_checkpoint`).
     `sheets`: a folder for a PNG per trial run (``<task>-<setting>-<kind>-<seed>.png``) of what the policy saw.
 
     Returns ``{"task", "setting", "obs", "trials", "success_rate", "outcomes": [...], "checkpoint", ...}``.
@@ -133,7 +134,7 @@ def evaluate_policy(task: str, setting: str, kind: str, trials: int = 15, seed: 
     kind = observation_kind(kind)
     if trials < 1:
         raise errors.ConfigError(f"trials must be at least 1, got {trials}")
-    checkpoint = Path(checkpoint) if checkpoint is not None else default_checkpoint(task, kind.name, train_seed)
+    checkpoint = policy_checkpoint(task, kind.name, train_seed, checkpoint)
     agent = PolicyAgent(checkpoint, bundle=bundle, threads=threads)
     if (agent.task, agent.kind) != (task, kind):
         raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.kind.name} policy, not {task}-{kind.name}")

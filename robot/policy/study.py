@@ -5,16 +5,27 @@
 (``<out>/trials/<task>-<setting>-<kind>[-seed<N>].json``; finished trials are kept, so a killed study loses
 none), and `write_report` turns the records into ``results.json``, a Markdown table (``table.md``) and a bar
 chart (``chart.png``: average success per setting, one bar per observation). A cell pools the trials of every
-training run it has records of: one run moves a cell by far more than 15 trials' noise.
+training run it has records of: one run moves a cell by far more than 15 trials' noise. ``results.json`` gives
+each cell's runs with their training seed, episode seeds and the two commands that redo them alone.
+
+One study at a time writes a results folder (a lock, released when its process ends however it ends); each stage's
+wall time is printed as it ends and kept in ``stages.json``. Run it in the background and run it again after a
+restart: it picks up where it stopped.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
+import sys
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
+from ... import errors
 from ...atomic import atomic_path, write_atomic, write_json
 from .. import TASKS
 from . import STUDY_SETTINGS, robot_home, seed_suffix
@@ -44,26 +55,92 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
     from ..tasks import get_task
 
     out_dir = Path(out_dir) if out_dir is not None else default_study_dir()
-    for train_seed in train_seeds:
-        config = replace(train_config or TrainConfig(), seed=train_seed)
-        for task in tasks:
-            for kind in kinds:
-                train_policy(task, kind, bundle=bundle, config=config, progress=progress)
-                for setting in settings:
-                    if setting in get_task(task).settings:
-                        evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
-                                        progress=progress, train_seed=train_seed,
-                                        record=trial_record(out_dir, task, setting, kind, train_seed))
-    return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
+    with study_lock(out_dir):
+        stages = Stages(out_dir / "stages.json")
+        for train_seed in train_seeds:
+            config = replace(train_config or TrainConfig(), seed=train_seed)
+            for task in tasks:
+                for kind in kinds:
+                    with stages.timed(f"train {task}-{kind}{seed_suffix(train_seed)}"):
+                        train_policy(task, kind, bundle=bundle, config=config, progress=progress)
+                    for setting in settings:
+                        if setting in get_task(task).settings:
+                            with stages.timed(f"eval {task}/{setting}/{kind}{seed_suffix(train_seed)}"):
+                                evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
+                                                progress=progress, train_seed=train_seed,
+                                                record=trial_record(out_dir, task, setting, kind, train_seed))
+        return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
+
+
+@contextmanager
+def study_lock(out_dir: Path):
+    """Hold ``<out_dir>/study.lock`` (with this process's id) for the block; `ConfigError` if another process
+    holds it. The operating system releases it when the process ends, killed or not."""
+    import fcntl
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    f = open(out_dir / "study.lock", "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "?"
+        f.close()
+        raise errors.ConfigError(f"a study is already running on {out_dir} (pid {holder}): let it finish or stop "
+                                 "it, then run again to continue") from None
+    try:
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        yield
+    finally:
+        f.close()
+
+
+class Stages:
+    """Wall time of each stage of a study: printed when it ends, kept in a JSON file (per stage its longest run:
+    the one that did the work, not a resumed run's check that it is done)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.times = json.loads(path.read_text()) if path.is_file() else {}
+
+    @contextmanager
+    def timed(self, name: str):
+        t0 = time.perf_counter()
+        yield
+        seconds = round(time.perf_counter() - t0, 1)
+        self.times[name] = max(seconds, self.times.get(name, 0.0))
+        write_json(self.path, self.times)
+        print(f"[study] {name}: {seconds:.0f} s", file=sys.stderr, flush=True)
 
 
 def _records(out_dir: Path) -> dict[tuple[str, str, str], list[dict]]:
-    """The trial records by (task, setting, observation kind): one per training run."""
+    """The trial records by (task, setting, observation kind): one per training run, with its ``train_seed``
+    (from the record's name, `trial_record`) and ``path``."""
     found: dict[tuple[str, str, str], list[dict]] = {}
     for path in sorted((Path(out_dir) / "trials").glob("*.json")):
         r = json.loads(path.read_text())
+        seed = re.search(r"-seed(\d+)$", path.stem)
+        r.update(train_seed=int(seed.group(1)) if seed else 0, path=str(path))
         found.setdefault((r["task"], r["setting"], r["obs"]), []).append(r)
     return found
+
+
+def _cell_runs(runs: list[dict], trials: int) -> list[dict]:
+    """Each run of a cell: its training seed, episode seeds, successes, and the commands that redo it."""
+    out = []
+    for r in runs:
+        done = r["outcomes"][:trials]
+        seeds = [o["seed"] for o in done]
+        first = min(seeds, default=0)
+        out.append({"train_seed": r["train_seed"], "episode_seeds": [first, first + trials - 1],
+                    "trials_done": len(done), "successes": sum(o["success"] for o in done),
+                    "train": f"uad-lite robot train --task {r['task']} --obs {r['obs']} --seed {r['train_seed']}",
+                    "eval": f"uad-lite robot eval --task {r['task']} --setting {r['setting']} --obs {r['obs']} "
+                            f"--train-seed {r['train_seed']} --seed {first} --trials {trials} --record {r['path']}"})
+    return out
 
 
 def _cell(runs: list[dict] | None, trials: int) -> str:
@@ -119,7 +196,8 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
                                                           "feature_s", "bundle")}
     result = {"trials": trials, "success": {f"{t}/{s}/{o}": v for (t, s, o), v in rate.items()},
               "training_runs": {f"{t}/{s}/{o}": len(runs) for (t, s, o), runs in records.items()},
-              "mean_per_setting": means, "mean_novel": novel, "trainings": trainings}
+              "mean_per_setting": means, "mean_novel": novel, "trainings": trainings,
+              "cells": {f"{t}/{s}/{o}": _cell_runs(runs, trials) for (t, s, o), runs in records.items()}}
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "results.json", result)
     text = "\n".join(lines) + "\n"

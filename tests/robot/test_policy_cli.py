@@ -29,6 +29,10 @@ from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (s
     ["robot", "study", "--tasks", "stack"],
     ["robot", "study", "--obs", "rgb", "voltron"],
     ["robot", "study", "--train-seeds", "0", "0"],
+    ["robot", "study", "--steps", "0"],
+    ["robot", "ship", "--task", "stack", "--note", "x"],
+    ["robot", "ship", "--task", "pour", "--obs", "clip", "--note", "x"],
+    ["robot", "ship", "--task", "pour", "--checkpoint", "missing.pt", "--note", "x"],
     ["robot", "study", "--chart", "chart.svg", "--report-only"],
 ])
 def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
