@@ -14,7 +14,7 @@ from onnx import TensorProto, helper, numpy_helper
 from uad_lite.errors import WeightsError
 from uad_lite.nn.headconfig import LEAKY_SLOPE, NORM_EPS, feature_scale
 
-from .weights import check_layer
+from uad_lite.weights import check_layer
 
 OPSET = 17
 DINOV2_LN_EPS = 1e-6

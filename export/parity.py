@@ -35,8 +35,8 @@ def check_parity(model: TorchAffordanceModel, bundle: Bundle, images, instructio
         rgb = load_image(image)
         feats = runtime.features(rgb)
         report["max_abs_features"] = max(report["max_abs_features"],
-                                         float(np.abs(feats.features - model.features(rgb).numpy()).max()))
-        reference = model.maps_from_embeddings(rgb, embeddings)
+                                         float(np.abs(feats.features - model.backbone_features(rgb).numpy()).max()))
+        reference = model.predict_from_embeddings(rgb, embeddings)
         diff = runtime.maps_from_embeddings(feats, embeddings) - reference
         report["max_abs_map"] = max(report["max_abs_map"], float(np.abs(diff).max()))
         if quantized:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cli import print_result
+from ..output import print_result
 from ..errors import ConfigError
 
 

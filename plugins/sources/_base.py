@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import importlib.metadata
-import importlib.util
 from pathlib import Path
 
 from uad_lite.annotate.assets import Asset
 from uad_lite.errors import ConfigError
+from uad_lite.weights import package_folder
 
 
 class PackageSource:
@@ -15,7 +15,7 @@ class PackageSource:
     packages pin dependencies that conflict with this project's, so they are installed ``--no-deps``)."""
 
     name = ""
-    package = ""        # import name, located with importlib.util.find_spec
+    package = ""        # import name, located with uad_lite.weights.package_folder
     distribution = ""   # pip name
     licence = ""
     description = ""
@@ -25,16 +25,16 @@ class PackageSource:
             raise ConfigError(f"source {self.name} takes no options (got {', '.join(options)})")
 
     def unavailable(self) -> str | None:
-        if importlib.util.find_spec(self.package) is None:
+        if package_folder(self.package) is None:
             return f"package {self.distribution} is not installed (pip install --no-deps {self.distribution})"
         return None
 
     @property
     def root(self) -> Path:
-        spec = importlib.util.find_spec(self.package)
-        if spec is None or not spec.submodule_search_locations:
+        folder = package_folder(self.package)
+        if folder is None:
             raise ConfigError(self.unavailable() or f"cannot locate {self.package}")
-        return Path(list(spec.submodule_search_locations)[0])
+        return folder
 
     def version(self) -> str:
         try:

@@ -146,7 +146,7 @@ class BackboneViews:
         float32 maps in [0, 1], computed per object crop (see `object_boxes`); 0 away from every crop."""
         from ...text import check_instruction
 
-        emb = self.model.embed([check_instruction(instruction)])
+        check_instruction(instruction)  # refused before any crop is made
         out = np.zeros(rgb.shape[:3], np.float32)
         for v, (image, mask) in enumerate(zip(rgb, objects)):
             boxes = object_boxes(mask, points[v])
@@ -158,7 +158,7 @@ class BackboneViews:
             for top, left, side in boxes:
                 crop = padded[top + pad:top + pad + side, left + pad:left + pad + side]
                 crop = np.asarray(Image.fromarray(crop).resize((CROP_SIZE, CROP_SIZE), Image.BICUBIC))
-                m = self.model.maps_from_embeddings(self.model.features(crop), emb)[0]
+                m = self.model.affordance(crop).query(instruction).array
                 m = np.asarray(Image.fromarray(m).resize((side, side), Image.BILINEAR))
                 y0, x0, y1, x1 = max(top, 0), max(left, 0), min(top + side, h), min(left + side, w)
                 region = out[v, y0:y1, x0:x1]

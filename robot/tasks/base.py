@@ -3,18 +3,32 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterator
+from typing import Iterator, Protocol
 
 import numpy as np
 
 from ... import errors
 from .. import SETTINGS
 from ..cameras import CameraSpec
-from ..controller import Workspace
+from ..controller import KeyframeController, Workspace
 from ..objects import SceneObject
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..env import PandaTaskEnv
+
+class TaskEnv(Protocol):
+    """What a task reads and moves in its environment (`uad_lite.robot.env.PandaTaskEnv` is one); tasks do not
+    import the environment, which imports them."""
+
+    scene: "Scene"
+    data: object                  # mujoco.MjData
+    controller: KeyframeController
+
+    def body_id(self, name: str) -> int: ...
+    def joint_id(self, name: str) -> int: ...
+    def pose(self, body: str) -> np.ndarray: ...
+    def place(self, obj: SceneObject, position, quat) -> None: ...
+    def local_points(self, obj: SceneObject) -> np.ndarray: ...
+    def joint_angle(self, name: str) -> float: ...
+    def in_contact(self, body_a: str, bodies_b: tuple[str, ...]) -> bool: ...
 
 
 
@@ -63,17 +77,17 @@ class Task:
         """Add this setting's objects to `spec`; return them with the steps."""
         raise NotImplementedError
 
-    def randomize(self, env: "PandaTaskEnv", rng: np.random.Generator, arrangement: int | None = None) -> dict:
+    def randomize(self, env: TaskEnv, rng: np.random.Generator, arrangement: int | None = None) -> dict:
         """Place the objects at a random layout (sets qpos / body poses); returns the layout drawn.
 
         `arrangement` (0 .. `arrangements` - 1) fixes the discrete choice instead of drawing it; the draw is
         made either way, so the rest of the layout is the seed's."""
         raise NotImplementedError
 
-    def check(self, env: "PandaTaskEnv") -> Success:
+    def check(self, env: TaskEnv) -> Success:
         """Is the task done, judged from the simulator state?"""
         raise NotImplementedError
 
-    def expert(self, env: "PandaTaskEnv") -> Iterator[np.ndarray]:
+    def expert(self, env: TaskEnv) -> Iterator[np.ndarray]:
         """Scripted keyframe actions, computed from the simulator state before each one."""
         raise NotImplementedError

@@ -1,7 +1,9 @@
 """The ``uad-lite`` command line.
 
-Each part of the system adds its own subcommands through a module with ``add_parser(subparsers)``
-(listed in `COMMANDS`); those modules import their heavy dependencies only when a command runs.
+Each part of the system adds its own subcommands through a module with ``add_parser(subparsers)``; the
+`COMMANDS` table names each command's module, and only the module of the command given is imported
+(``uad-lite query`` imports neither the robot nor the annotation package). Those modules import their heavy
+dependencies only when a command runs.
 Any :class:`~uad_lite.errors.UADError` ends the program with a one-line message and exit code 2.
 """
 
@@ -12,22 +14,23 @@ import importlib
 import json
 import logging
 import sys
-import tempfile
 from pathlib import Path
 
 from .errors import ConfigError, UADError
+from .output import check_output, print_result
 from .redact import redact
 from .runtime import PRECISIONS
 
-# Modules that add subcommands; each is imported when the parser is built, so keep them light.
-COMMANDS = (
-    "uad_lite.cli",
-    "uad_lite.robot.cli",
-    "uad_lite.evaluation.cli",
-    "uad_lite.annotate.cli",
-    "uad_lite.train.cli",
-    "uad_lite.demo.cli",
-)
+# Each command and the module that adds it (with ``add_parser(subparsers)``), in the order --help lists them.
+COMMANDS = {
+    "query": "uad_lite.cli",
+    "bundle": "uad_lite.cli",
+    "robot": "uad_lite.robot.cli",
+    "eval": "uad_lite.evaluation.cli",
+    "annotate": "uad_lite.annotate.cli",
+    "train": "uad_lite.train.cli",
+    "serve": "uad_lite.demo.cli",
+}
 # The optional dependencies (pip extras) each command needs beyond the runtime.
 EXTRAS = {"annotate": "annotate", "train": "train", "robot": "robot", "eval": "eval"}
 
@@ -37,11 +40,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):  # one line, exit code 2, no usage dump
         self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def print_result(as_json: bool, result, text: str) -> None:
-    """Print what a command found: `result` as one JSON line with ``--json``, else `text` for people."""
-    print(json.dumps(result) if as_json else text)
 
 
 def add_parser(sub) -> None:
@@ -82,26 +80,6 @@ def add_parser(sub) -> None:
     verify = bsub.add_parser("verify", help="check every file of a bundle against its sha256")
     verify.add_argument("bundle", nargs="?", help="bundle folder or hf://owner/name[@revision]")
     verify.set_defaults(func=_bundle_verify)
-
-
-def check_output(path: Path, option: str) -> None:
-    """Raise ConfigError unless `path` can be written: checked before a command computes anything, so a bad
-    path costs nothing. The file is written beside `path` and renamed onto it (`uad_lite.atomic`), so the
-    check touches no file at `path`; a link, a FIFO or a device there is refused."""
-    if path.is_symlink():
-        raise ConfigError(f"{option} {path} is a symbolic link; uad-lite writes no file through a link (name "
-                          "its target, or remove the link)")
-    if path.is_dir():
-        raise ConfigError(f"{option} {path} is a folder, not a file")
-    if path.exists() and not path.is_file():
-        raise ConfigError(f"{option} {path} is not a regular file (a FIFO or a device?)")
-    if not path.parent.is_dir():
-        raise ConfigError(f"{option} {path}: the folder {path.parent} does not exist")
-    try:
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"):
-            pass
-    except OSError as e:
-        raise ConfigError(f"{option} {path} cannot be written: {e.strerror}") from None
 
 
 def _query(args) -> int:
@@ -147,10 +125,10 @@ def _query(args) -> int:
 def _bundle_build(args) -> int:
     from .bundle import Bundle, default_bundle_path
 
-    from uad_lite.export import builder
+    from uad_lite.export import DEFAULT_CHECKPOINT, build_bundle, built_from
 
     out = args.out or default_bundle_path()
-    checkpoint = args.checkpoint or builder.DEFAULT_CHECKPOINT
+    checkpoint = args.checkpoint or DEFAULT_CHECKPOINT
     if args.if_missing:
         try:
             bundle = Bundle.open(out)
@@ -158,18 +136,11 @@ def _bundle_build(args) -> int:
         except UADError:
             pass
         else:
-            if builder.built_from(bundle, checkpoint):
+            if built_from(bundle, checkpoint):
                 print(f"bundle already present and valid at {out}")
                 return 0
             print(f"the bundle at {out} holds another head than {checkpoint}: rebuilding it")
     kwargs = {"name": args.name} if args.name else {}
-    if builder.unsupported(checkpoint) is None:
-        build_bundle = builder.build_bundle
-    else:
-        try:
-            from uad_lite.export.bundle import build_bundle
-        except ImportError as e:
-            raise UADError(f"exporting {checkpoint} needs the export extra (pip install 'uad-lite[export]'): {e}") from None
     build_bundle(checkpoint, out, force=args.force or args.if_missing, int8=args.int8, **kwargs)
     _warm_up(out)
     return 0
@@ -239,11 +210,15 @@ def _bundle_verify(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of `argv`'s command alone (its module is the only one imported); every command's without
+    `argv`, or when `argv` names none (``--help``, ``--version``, a typo)."""
     parser = _Parser(prog="uad-lite", description="Task-conditioned affordance maps from an image and an instruction.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in COMMANDS:
+    command = next((a for a in argv or () if not a.startswith("-")), None)
+    modules = [COMMANDS[command]] if command in COMMANDS else COMMANDS.values()
+    for name in dict.fromkeys(modules):
         importlib.import_module(name).add_parser(sub)
     return parser
 
@@ -255,7 +230,8 @@ def _version() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
     _log_to_stderr()
     try:
         return args.func(args)

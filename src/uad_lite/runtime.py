@@ -247,12 +247,20 @@ class Model:
         `preprocess` overrides the bundle's (e.g. a larger `max_side` for finer features).
         """
         rgb = load_image(image)
-        preprocess = preprocess or self.preprocess
-        x = preprocess(rgb)
-        rows, cols = x.shape[2] // preprocess.patch_size, x.shape[3] // preprocess.patch_size
-        (feats,) = self._backbone.run(None, {"pixel_values": x, "pos_embed": self._positions(rows, cols)})
-        (stem,) = self._stem.run(None, {"features": feats})
-        return ImageFeatures(rgb, feats, stem)
+        return self.features_of(rgb, self.run_backbone((preprocess or self.preprocess)(rgb)))
+
+    def run_backbone(self, pixel_values: np.ndarray) -> np.ndarray:
+        """1 x C x rows x cols patch tokens of a preprocessed 1 x 3 x H x W image (sides multiples of the patch)."""
+        patch = self.preprocess.patch_size
+        rows, cols = pixel_values.shape[2] // patch, pixel_values.shape[3] // patch
+        (feats,) = self._backbone.run(None, {"pixel_values": pixel_values, "pos_embed": self._positions(rows, cols)})
+        return feats
+
+    def features_of(self, image: np.ndarray, features: np.ndarray) -> ImageFeatures:
+        """The :class:`ImageFeatures` of backbone `features` (1 x C x rows x cols) of the H x W x 3 `image`: the
+        head's text-independent first layer run on them."""
+        (stem,) = self._stem.run(None, {"features": features})
+        return ImageFeatures(image, features, stem)
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
         """(N, D) embeddings of instructions, each string encoded once per process (LRU cache)."""
@@ -411,6 +419,13 @@ class Affordance:
         return self.features.image
 
     @overload
+    @classmethod
+    def from_features(cls, features: ImageFeatures, model: Model) -> "Affordance":
+        """An image whose features `model` computed already (``model.features(image)``): no backbone pass."""
+        affordance = cls.__new__(cls)
+        affordance.model, affordance.features = model, features
+        return affordance
+
     def query(self, instruction: str) -> AffordanceMap: ...
 
     @overload

@@ -13,7 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 import numpy as np, torch
 from uad_lite.train.cache import FeatureCache
-from uad_lite.train.trainer import load_config, train, phrasing_table, _batch
+from uad_lite.train.trainer import cache_batch, load_config, train, phrasing_table
 from uad_lite import metrics
 from uad_lite.preprocess import Preprocess
 from uad_lite.runtime import load, upsample_bilinear, sigmoid
@@ -25,9 +25,9 @@ def dev_features(root: Path, cache_path: Path, features: dict):
     if cache_path.exists():
         d = np.load(cache_path, allow_pickle=False)
         return {k: d[k] for k in d.files}
-    from uad_lite.train.recipe import _models
+    from uad_lite.train.recipe import feature_extractors
     cfg = load_config(None, "rooms")
-    extract = _models(replace(cfg, model=model_of(cfg.model, features)), None, None)[0]
+    extract = feature_extractors(replace(cfg, model=model_of(cfg.model, features)))[0]
     rows = [json.loads(l) for l in (root / "annotations.jsonl").read_text().splitlines()]
     out = {}
     from PIL import Image
@@ -63,7 +63,7 @@ def score_val(head, cache, groups=("val",)):
     ph = phrasing_table(cache)
     hits, n = 0, 0
     for i in range(0, len(idx), 16):
-        feats, owner, lang, tg = _batch(cache, idx[i:i+16], ph, None)
+        feats, owner, lang, tg = cache_batch(cache, idx[i:i+16], ph, None)
         with torch.no_grad():
             lg = head.query(head.stem(feats)[owner], lang)[:, 0]
         pos = tg.flatten(1).sum(1) > 0

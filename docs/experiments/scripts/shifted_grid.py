@@ -13,7 +13,6 @@ import numpy as np
 from PIL import Image
 import uad_lite
 from uad_lite import metrics
-from uad_lite.runtime import ImageFeatures
 
 SHIFTS = (-3, 4)
 
@@ -24,17 +23,15 @@ def shifted_features(model, rgb):
     rows, cols = x.shape[2] // p, x.shape[3] // p
     pad = max(map(abs, SHIFTS))
     padded = np.pad(x, ((0, 0), (0, 0), (pad, pad), (pad, pad)), mode="edge")
-    pos = model._positions(rows, cols)
     grid = None
     for a, dy in enumerate(SHIFTS):
         for b, dx in enumerate(SHIFTS):
             view = np.ascontiguousarray(padded[:, :, pad + dy:pad + dy + x.shape[2], pad + dx:pad + dx + x.shape[3]])
-            (f,) = model._backbone.run(None, {"pixel_values": view, "pos_embed": pos})
+            f = model.run_backbone(view)
             if grid is None:
                 grid = np.empty((1, f.shape[1], 2 * rows, 2 * cols), np.float32)
             grid[:, :, a::2, b::2] = f
-    (stem,) = model._stem.run(None, {"features": grid})
-    return ImageFeatures(rgb, grid, stem)
+    return model.features_of(rgb, grid)
 
 
 bundle, root = sys.argv[1], Path(sys.argv[2])

@@ -8,10 +8,11 @@ the names the package gave its geoms, meshes, materials and bodies (``kettlehand
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+from ..weights import package_folder
 
 # Words that name a functional part, in the spelling used as the part's name. A name token counts when
 # it is one of these words (or its plural), or a compound that starts or ends with one ("kettlehandle").
@@ -127,10 +128,9 @@ def packaged_textures() -> list[Path]:
     """Texture images found in the installed registry packages (empty if none is installed)."""
     files = []
     for package, folders in TEXTURE_FOLDERS.items():
-        spec = importlib.util.find_spec(package)
-        if spec is None or not spec.submodule_search_locations:
+        root = package_folder(package)
+        if root is None:
             continue
-        root = Path(spec.submodule_search_locations[0])
         for folder in folders:
             if (root / folder).is_dir():
                 files += sorted(p for p in (root / folder).iterdir() if p.suffix.lower() in TEXTURE_SUFFIXES)

@@ -216,7 +216,7 @@ def _annotate(args) -> int:
                   retry_failed=args.retry_failed, progress=not args.no_progress)
     from dataclasses import asdict
 
-    from ..cli import print_result
+    from ..output import print_result
 
     print_result(args.json, {**asdict(summary), "objects_per_hour": summary.objects_per_hour},
                  f"{summary.text()}\ndataset: {args.out} (manifest {args.out / 'manifest.jsonl'})")

@@ -17,7 +17,6 @@ import sys
 import threading
 import time
 import traceback
-from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -32,7 +31,7 @@ from ..errors import ImageError, UADError
 from ..http import is_loopback
 from ..image import FORMATS, load_image
 from ..maps import AffordanceMap
-from ..runtime import ImageFeatures, Model
+from ..runtime import LRU, Affordance, ImageFeatures, Model
 from ..text import check_instructions
 
 # Images are shrunk to this longest side before anything else: maps, overlays and downloads stay small
@@ -77,26 +76,20 @@ class FeatureCache:
         self.model = model
         self.size = size
         self.backbone_passes = 0
-        self._entries: OrderedDict[str, ImageFeatures] = OrderedDict()
+        self._entries = LRU(size)
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
         return len(self._entries)
 
     def lookup(self, image_id: str) -> ImageFeatures | None:
-        with self._lock:
-            feats = self._entries.get(image_id)
-            if feats is not None:
-                self._entries.move_to_end(image_id)
-            return feats
+        return self._entries.get(image_id)
 
     def add(self, image_id: str, rgb: np.ndarray) -> ImageFeatures:
         feats = self.model.features(rgb)
         with self._lock:
             self.backbone_passes += 1
-            self._entries[image_id] = feats
-            while len(self._entries) > self.size:
-                self._entries.popitem(last=False)
+        self._entries.put(image_id, feats)
         return feats
 
 
@@ -190,7 +183,7 @@ class Demo:
         if feats is None:
             raise RequestError(404, f"image {image_id[:64]} is not in the server's cache (evicted or never set): "
                                     "set it again")
-        return [AffordanceMap(m, feats.image, t) for m, t in zip(self.model.maps(feats, texts), texts)]
+        return Affordance.from_features(feats, self.model).query(texts)
 
     def query(self, image_id: str, instructions, png: bool = False) -> dict:
         """Peak, max and mean of each instruction's map; with `png`, its overlay (a JPEG: several times

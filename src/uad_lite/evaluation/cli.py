@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import sys
 from pathlib import Path
 
 from ..errors import ConfigError, UADError
@@ -131,20 +130,7 @@ def run_name(spec: str, field: str | None) -> str:
 
 
 def _evaluate_one(args, dataset, protocol, model, methods, report: Path | None) -> tuple:
-    """Score `methods` on one dataset (resuming from `report` when given): the evaluation, its summary and the
-    files written."""
-    from .report import summarize, write_report
-    from .runner import evaluate, run_signature
-    from .store import MemoryStore, ResultStore
+    from .runner import evaluate_into
 
-    if dataset.skipped:
-        print(f"uad-lite: note: {len(dataset.skipped)} images have no ground truth and are left out "
-              f"(first: {dataset.skipped[0]})", file=sys.stderr)
-    if report:
-        store = ResultStore(report, run_signature(dataset, protocol, model, methods), restart=args.restart)
-    else:
-        store = MemoryStore()
-    evaluation = evaluate(dataset, protocol, methods, model, store, n_figures=args.figures if report else 0,
-                          seed=args.seed, limit=args.limit)
-    summary = summarize(evaluation, resamples=args.bootstrap, seed=args.seed)
-    return evaluation, summary, (write_report(evaluation, report, summary) if report else [])
+    return evaluate_into(dataset, protocol, model, methods, report, restart=args.restart, figures=args.figures,
+                         seed=args.seed, limit=args.limit, bootstrap=args.bootstrap)

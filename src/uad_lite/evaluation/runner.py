@@ -7,7 +7,9 @@ protocol. Finished items go to the store at once, so a killed run resumes where 
 from __future__ import annotations
 
 import hashlib
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from PIL import Image
@@ -132,3 +134,23 @@ def evaluate(dataset, protocol: Protocol, methods: list, model: Model | None = N
             figures.append((records[index], arrays))
     return Evaluation(dataset, protocol, [m.name for m in methods], records, figures,
                       run_signature(dataset, protocol, model, methods))
+
+
+def evaluate_into(dataset, protocol, model, methods, report: Path | None, *, restart: bool = False, figures: int = 24,
+                  seed: int = 0, limit: int | None = None, bootstrap: int = 2000) -> tuple:
+    """Score `methods` on one dataset (resuming from `report` when given), as ``uad-lite eval`` does: the
+    evaluation, its summary and the files written."""
+    from .report import summarize, write_report
+    from .store import ResultStore
+
+    if dataset.skipped:
+        print(f"uad-lite: note: {len(dataset.skipped)} images have no ground truth and are left out "
+              f"(first: {dataset.skipped[0]})", file=sys.stderr)
+    if report:
+        store = ResultStore(report, run_signature(dataset, protocol, model, methods), restart=restart)
+    else:
+        store = MemoryStore()
+    evaluation = evaluate(dataset, protocol, methods, model, store, n_figures=figures if report else 0,
+                          seed=seed, limit=limit)
+    summary = summarize(evaluation, resamples=bootstrap, seed=seed)
+    return evaluation, summary, (write_report(evaluation, report, summary) if report else [])

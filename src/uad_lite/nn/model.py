@@ -120,19 +120,20 @@ class TorchAffordanceModel(nn.Module):
         return cls(backbone, head, text, cfg.preprocess)
 
     @torch.no_grad()
-    def features(self, image: ImageLike) -> torch.Tensor:
+    def backbone_features(self, image: ImageLike) -> torch.Tensor:
         """1 x C x rows x cols backbone features."""
         return self.backbone(torch.from_numpy(self.preprocess(load_image(image))))
 
     @torch.no_grad()
-    def maps_from_embeddings(self, image: ImageLike, embeddings: np.ndarray) -> np.ndarray:
-        """(N, H, W) affordance in [0, 1] for N instruction embeddings, at the image's resolution."""
+    def predict_from_embeddings(self, image: ImageLike, embeddings: np.ndarray) -> np.ndarray:
+        """(N, H, W) affordance in [0, 1] for N instruction embeddings, at the image's resolution, recomputing the
+        backbone (the runtime's `Model.maps_from_embeddings` takes the features it computed instead)."""
         rgb = load_image(image)
         lang = torch.from_numpy(np.asarray(embeddings, np.float32))
-        prob = torch.sigmoid(self.head(self.features(rgb), lang))
+        prob = torch.sigmoid(self.head(self.backbone_features(rgb), lang))
         up = nn.functional.interpolate(prob, size=rgb.shape[:2], mode="bilinear", align_corners=False)
         return up[:, 0].numpy()
 
     def predict(self, image: ImageLike, text: str) -> np.ndarray:
         """H x W affordance in [0, 1] for one instruction, recomputing the backbone (the authors' path)."""
-        return self.maps_from_embeddings(image, self.text_encoder.encode([text]))[0]
+        return self.predict_from_embeddings(image, self.text_encoder.encode([text]))[0]

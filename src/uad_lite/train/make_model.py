@@ -118,16 +118,24 @@ def _epochs_done(checkpoint: Path) -> int:
 
 
 def _evaluate(work: Path, name: str, checkpoint: Path) -> None:
-    """Export the head as a bundle and score it on its rendered held-out set (resumable report)."""
-    from ..cli import main as cli
+    """Export the head as a bundle and score it on its rendered held-out set beside the saliency baseline
+    (resumable report), as ``uad-lite bundle build`` and ``uad-lite eval`` would."""
+    from ..evaluation.baselines import build_methods
+    from ..evaluation.datasets import open_dataset
+    from ..evaluation.protocols import protocol_for
+    from ..evaluation.report import markdown
+    from ..evaluation.runner import evaluate_into
+    from ..export import build_bundle
+    from ..runtime import load
 
-    bundle = work / f"{name}.bundle"
-    steps = (["bundle", "build", "--checkpoint", str(checkpoint), "--out", str(bundle), "--no-int8", "--force"],
-             ["eval", "--dataset", f"mask:{checkpoint}.heldout", "--bundle", str(bundle), "--report",
-              str(work / f"{name}.report"), "--baseline", "saliency", "--figures", "12"])
-    for argv in steps:
-        if cli(argv) != 0:
-            raise ConfigError(f"`uad-lite {' '.join(argv)}` failed")
+    bundle = build_bundle(checkpoint, work / f"{name}.bundle", int8=False, force=True)
+    model = load(bundle.path)
+    dataset = open_dataset(f"mask:{checkpoint}.heldout", None)
+    report = work / f"{name}.report"
+    _, summary, _ = evaluate_into(dataset, protocol_for(dataset, None), model, build_methods(model, ["saliency"]),
+                                  report, figures=12)
+    print(markdown(summary))
+    print(f"report written to {report}")
 
 
 if __name__ == "__main__":

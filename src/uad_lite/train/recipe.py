@@ -29,7 +29,7 @@ def companion(out: Path, suffix: str) -> Path:
     return out.with_name(out.name + suffix)
 
 
-def _models(config: TrainConfig, backbone, text_encoder):
+def feature_extractors(config: TrainConfig, backbone=None, text_encoder=None):
     """(extract(rgb) -> C x rows x cols features, embed(texts) -> N x D, C) for the config's model.
 
     Given no modules, the default bundle's onnxruntime graphs are used when they are that backbone and
@@ -92,7 +92,7 @@ def room_cache(rooms, config: TrainConfig, folder: Path, backbone=None, text_enc
         done = FeatureCache(folder)
         if done.complete and done.meta.get("fingerprint") == json.loads(json.dumps(fingerprint)):
             return done
-    extract, embed, dim = _models(config, backbone, text_encoder)
+    extract, embed, dim = feature_extractors(config, backbone, text_encoder)
     grid = config.model.preprocess.grid(*rooms.meta["config"]["size"])
     return build_room_cache(folder, rooms, extract, embed, grid, dim, config.cache, fingerprint)
 
@@ -169,7 +169,7 @@ def run(data: str | os.PathLike, out: str | os.PathLike, config: TrainConfig, re
                    "splits": hashlib.sha256(json.dumps(asdict(splits), sort_keys=True).encode()).hexdigest()}
     folder = Path(cache_dir) if cache_dir else companion(out, ".features")
     if ddp.main:
-        extract, embed, dim = _models(config, backbone, text_encoder)
+        extract, embed, dim = feature_extractors(config, backbone, text_encoder)
         cache = build_cache(folder, views, assignment, extract, embed, grid, dim, config.cache, fingerprint)
     if ddp.world > 1:
         torch.distributed.barrier()

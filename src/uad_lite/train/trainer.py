@@ -153,8 +153,8 @@ def _targets(cache: FeatureCache, kind: str) -> np.ndarray:
     return cache.targets if kind == "mask" else cache.similarity
 
 
-def _batch(cache: FeatureCache, scenes: np.ndarray, phrasings: list[np.ndarray], rng: np.random.Generator | None,
-           targets: np.ndarray | None = None):
+def cache_batch(cache: FeatureCache, scenes: np.ndarray, phrasings: list[np.ndarray],
+                rng: np.random.Generator | None, targets: np.ndarray | None = None):
     """Features, slot owners, one phrasing's embedding per slot (random with `rng`, else the first) and targets
     (from `targets`, the cache's mask targets by default)."""
     order = np.sort(scenes)
@@ -249,7 +249,8 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
         bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch",
                    disable=not (progress and ddp.main), leave=False)
         for k, scenes in enumerate(bar):
-            batch = _batch(cache, scenes, phrasings, np.random.default_rng([config.seed, epoch, k, ddp.rank]), targets)
+            rng = np.random.default_rng([config.seed, epoch, k, ddp.rank])
+            batch = cache_batch(cache, scenes, phrasings, rng, targets)
             loss = _step_loss(model, batch, config.localization)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -288,7 +289,7 @@ def evaluate_loss(head: FiLMHead, cache: FeatureCache, scenes: np.ndarray, batch
     phrasings = phrasings if phrasings is not None else phrasing_table(cache)
     total, count = 0.0, 0
     for i in range(0, len(scenes), batch_size):
-        feats, owner, lang, targets = _batch(cache, scenes[i:i + batch_size], phrasings, None, source)
+        feats, owner, lang, targets = cache_batch(cache, scenes[i:i + batch_size], phrasings, None, source)
         logits = head.query(head.stem(feats)[owner], lang)[:, 0]
         total += float(F.binary_cross_entropy_with_logits(logits, targets)) * len(targets)
         count += len(targets)
