@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from uad_lite.atomic import write_json
+from uad_lite.headless import import_mujoco
 
 
 def physics_rate(model, data, steps: int = 3000) -> float:
-    import mujoco
-
+    mujoco = import_mujoco()
     t0 = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(model, data)
@@ -34,11 +34,10 @@ def physics_rate(model, data, steps: int = 3000) -> float:
 
 
 def bare_arm_rate(steps: int = 3000) -> float:
-    import mujoco
-
     from uad_lite.robot import panda
     from uad_lite.robot.controller import KeyframeController
 
+    mujoco = import_mujoco()
     spec = panda.panda_spec()
     spec.option.timestep = 0.002
     model = spec.compile()

@@ -15,10 +15,6 @@ Needs the ``robot`` extra (mujoco, placo, pybullet, gymnasium, scipy).
 
 from __future__ import annotations
 
-from ..headless import use_headless_gl
-
-use_headless_gl()  # before anything imports mujoco
-
 TASKS = ("pour", "open", "insert")
 # The paper's evaluation settings (Sec. IV-B) plus the training distribution; open has no "instruction".
 SETTINGS = ("train", "pose", "instance", "category", "instruction")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import errors
+from ..headless import import_mujoco
 from ..lift import depth_to_points
 from .geometry import look_at, quat_wxyz
 from .panda import VISUAL_GROUP
@@ -83,7 +84,7 @@ class CameraRig:
     """Renders the model's named cameras: RGB (uint8), depth (float32 m), geom segmentation (int32 ids)."""
 
     def __init__(self, model, names: list[str], height: int, width: int):
-        import mujoco
+        mujoco = import_mujoco()
 
         self._mj = mujoco
         self.model, self.names, self.height, self.width = model, list(names), height, width

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..headless import import_mujoco
 from . import panda
 from .geometry import rotation_angle
 
@@ -100,7 +101,7 @@ class KeyframeController:
 
     def __init__(self, model, data, workspace: Workspace | None = None, control_hz: float = 20.0,
                  max_step_m: float = 0.005, max_step_deg: float = 1.0, settle_ticks: int = 12):
-        import mujoco
+        mujoco = import_mujoco()
 
         self.model, self.data = model, data
         self.workspace = workspace or Workspace()

@@ -28,6 +28,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import errors
+from ..headless import import_mujoco
 from . import cameras as cam
 from . import geometry, objects, panda
 from .controller import KeyframeController
@@ -47,7 +48,7 @@ class PandaTaskEnv(gym.Env):
     def __init__(self, task: str = "pour", setting: str = "train", camera_size: tuple[int, int] | None = (224, 224),
                  part_masks: bool = False, robot_masks: bool = False, render_mode: str | None = None,
                  render_size: tuple[int, int] = (240, 320), normalized_actions: bool = False):
-        import mujoco
+        mujoco = import_mujoco()
 
         self._mj = mujoco
         self.task = get_task(task)
@@ -318,7 +319,7 @@ class PandaTaskEnv(gym.Env):
 
 def _geom_surface_points(m, d, g: int) -> np.ndarray:
     """Points on geom `g`'s surface in world coordinates (mesh vertices, box corners, rings for round shapes)."""
-    import mujoco
+    mujoco = import_mujoco()
 
     R, p, size, kind = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g], m.geom_size[g], m.geom_type[g]
     ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),

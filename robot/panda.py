@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import errors
 from ..atomic import write_atomic
+from ..headless import import_mujoco
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -83,7 +84,7 @@ def _mujoco_urdf_text() -> str:
 
 def panda_spec():
     """A fresh `mujoco.MjSpec` of the actuated Panda, base at the origin of its own world."""
-    import mujoco
+    mujoco = import_mujoco()
 
     spec = mujoco.MjSpec.from_string(_mujoco_urdf_text())
     for body in spec.bodies:

@@ -17,8 +17,9 @@ ImageLike = Union[str, os.PathLike, Image.Image, np.ndarray]
 # The most pixels an input may have. A query holds the image (3 bytes a pixel) and its map (4 bytes a
 # pixel), and writing an overlay adds as much again: about 1 GB at this cap, beside the model.
 MAX_PIXELS = 120_000_000
-# Pillow warns above this many pixels (an error while uad-lite opens a file) and refuses twice as many.
-Image.MAX_IMAGE_PIXELS = MAX_PIXELS
+# Pillow's own limit (``Image.MAX_IMAGE_PIXELS``, the host program's to set) is left as it is: a file is
+# checked against MAX_PIXELS from its header, Pillow's warning above its limit is not heeded, and only what
+# Pillow refuses outright (twice its limit) stays refused.
 BAND_PIXELS = 1 << 18   # huge images are converted, blended and resized this many pixels at a time
 # The file formats read: each one's header gives the size before any pixel is decoded (a container such
 # as ICO or PSD may decode a whole embedded image while it is opened, before its size can be checked).
@@ -60,15 +61,18 @@ def _open(path: Path) -> Image.Image:
         raise ImageError(f"image path is not a regular file: {path}")
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")     # Pillow's notes on damaged files: the file loads, or it raises
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            warnings.simplefilter("ignore")     # Pillow's notes on damaged files and its size warning (see MAX_PIXELS)
             with Image.open(path, formats=FORMATS) as im:  # reads the header: the size is checked before decoding
+                if im.width * im.height > MAX_PIXELS:
+                    raise Image.DecompressionBombError(path)
                 check_size(*im.size)
                 im.load()
                 return im
-    except (Image.DecompressionBombWarning, Image.DecompressionBombError):
+    except Image.DecompressionBombError:  # above MAX_PIXELS, or above twice Pillow's limit
         raise ImageError(f"image {path} has more than {MAX_PIXELS / 1e6:.0f} megapixels, the most uad-lite "
                          f"accepts; downscale it first") from None
+    except ImageError:
+        raise
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise ImageError(f"cannot read image {path}: {e}") from None
 

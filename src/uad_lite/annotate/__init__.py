@@ -6,11 +6,7 @@ cloud and clustered, instructions and their regions from a VLM provider plugin (
 docs/annotation.md; the dataset is read with :class:`AnnotationDataset`.
 """
 
-from ..headless import use_headless_gl
-
-use_headless_gl()  # before anything imports mujoco
-
-from .assets import Asset  # noqa: E402
-from .dataset import AnnotationDataset, AnnotationItem  # noqa: E402
+from .assets import Asset
+from .dataset import AnnotationDataset, AnnotationItem
 
 __all__ = ["Asset", "AnnotationDataset", "AnnotationItem"]

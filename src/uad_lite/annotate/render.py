@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import AssetError
+from ..headless import import_mujoco
 from .scene import VISIBLE_GROUP, ObjectScene
 
 ELEVATIONS = (20.0, 40.0, 60.0)
@@ -53,7 +54,7 @@ def view_angles(k: int, elevations=ELEVATIONS) -> tuple[np.ndarray, np.ndarray]:
 def render_views(scene: ObjectScene, k: int = 14, size: int = 448, margin: float = 1.08,
                  elevations=ELEVATIONS, background=BACKGROUND) -> Views:
     """Render `k` square views of `size` pixels; raises :class:`AssetError` if the object is not seen."""
-    import mujoco
+    mujoco = import_mujoco()
 
     model, data = scene.model, scene.data
     extent = scene.extent_points()

@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import AssetError
+from ..headless import import_mujoco
 from .assets import Asset, packaged_textures, part_of
 from .scene import mesh_nodes
 
@@ -237,7 +238,7 @@ class RoomRenderer:
     """Builds a room's MuJoCo model once and renders views of it."""
 
     def __init__(self, room: Room, size: tuple[int, int] = (336, 448), shadows: int = 1024):
-        import mujoco
+        mujoco = import_mujoco()
 
         self.room, self.size = room, size
         spec = mujoco.MjSpec()
@@ -283,7 +284,7 @@ class RoomRenderer:
         self.close()
 
     def _texture(self, spec, image: np.ndarray, repeat=(1.0, 1.0), name: str | None = None) -> str:
-        import mujoco
+        mujoco = import_mujoco()
 
         self._textures += 1
         key = name or f"t{self._textures}"
@@ -296,7 +297,7 @@ class RoomRenderer:
         return f"{key}_mat"
 
     def _surface(self, spec, body, name: str, size, pos, key: str) -> None:
-        import mujoco
+        mujoco = import_mujoco()
 
         room = self.room
         geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(size), pos=list(pos))
@@ -336,7 +337,7 @@ class RoomRenderer:
                               "support")
 
     def _add_piece(self, spec, body, name: str, piece: Piece) -> None:
-        import mujoco
+        mujoco = import_mujoco()
 
         mesh = spec.add_mesh(name=f"{name}_mesh")
         mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL   # open and thin pieces have no volume
@@ -357,7 +358,7 @@ class RoomRenderer:
             geom.material = mat.name
 
     def _lights(self, spec) -> None:
-        import mujoco
+        mujoco = import_mujoco()
 
         rng = np.random.default_rng(len(self.room.placed) * 7919 + int(self.room.top * 1000))
         x0, x1, y0, y1 = self.room.area
@@ -374,7 +375,7 @@ class RoomRenderer:
 
     def render(self, eye, target, fovy: float = 55.0) -> RoomView:
         """One view from `eye` looking at `target` (world frame)."""
-        import mujoco
+        mujoco = import_mujoco()
 
         eye, target = np.asarray(eye, float), np.asarray(target, float)
         offset = eye - target

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AssetError
+from ..headless import import_mujoco
 from .assets import DEFAULT_PART, Asset, part_of
 
 VISIBLE_GROUP = 2      # the object's visual geoms are moved to this geom group; all others are hidden
@@ -67,7 +68,7 @@ class ObjectScene:
 
 def load_scene(asset: Asset) -> ObjectScene:
     """Compile `asset` and label its visual geoms; raises :class:`AssetError` if it cannot."""
-    import mujoco
+    mujoco = import_mujoco()
 
     try:
         loaders = {"mjcf": _mjcf_spec, "urdf": _urdf_spec, "meshes": _mesh_spec}
@@ -91,7 +92,7 @@ def load_scene(asset: Asset) -> ObjectScene:
 
 
 def _mjcf_spec(asset: Asset):
-    import mujoco
+    mujoco = import_mujoco()
 
     path = Path(asset.model)
     if not path.is_file():
@@ -109,7 +110,7 @@ def _mjcf_spec(asset: Asset):
 
 def _urdf_spec(asset: Asset):
     """A URDF through MuJoCo's importer, keeping visual geoms and the link tree as written."""
-    import mujoco
+    mujoco = import_mujoco()
 
     path = Path(asset.model)
     if not path.is_file():
@@ -148,7 +149,7 @@ def _clean_xml(path: Path) -> str | None:
 
 def _mesh_spec(asset: Asset):
     """A spec holding the asset's mesh files (any format trimesh reads), textures kept where present."""
-    import mujoco
+    mujoco = import_mujoco()
 
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="object")
@@ -184,7 +185,7 @@ def mesh_nodes(file: str):
 
 
 def _add_trimesh(spec, body, mesh, key: str, label: str, scale: np.ndarray) -> None:
-    import mujoco
+    mujoco = import_mujoco()
 
     vertices = np.asarray(mesh.vertices, np.float64) * scale
     faces = np.asarray(mesh.faces, np.int32)
@@ -223,7 +224,7 @@ def _mesh_colour(mesh) -> list[float]:
 
 
 def _add_lights(spec) -> None:
-    import mujoco
+    mujoco = import_mujoco()
 
     for direction in ((0.3, 0.5, -1.0), (-0.6, -0.3, -0.6)):
         light = spec.worldbody.add_light()
@@ -235,7 +236,7 @@ def _add_lights(spec) -> None:
 
 
 def _label(asset: Asset, spec, model, data) -> ObjectScene:
-    import mujoco
+    mujoco = import_mujoco()
 
     def name(kind, i):
         return (mujoco.mj_id2name(model, kind, i) or "") if i >= 0 else ""
@@ -301,7 +302,7 @@ def _label(asset: Asset, spec, model, data) -> ObjectScene:
 
 
 def _object_bodies(asset: Asset, model) -> set[int]:
-    import mujoco
+    mujoco = import_mujoco()
 
     def subtree(root: int) -> set[int]:
         out = set()
