@@ -13,25 +13,25 @@ from uad_lite.errors import BundleError, BundleVerificationError
 
 
 @pytest.fixture
-def bundle_copy(tiny_bundle, tmp_path):
+def bundle_copy(tiny_torch_bundle, tmp_path):
     folder = tmp_path / "copy"
-    shutil.copytree(tiny_bundle.path, folder)
+    shutil.copytree(tiny_torch_bundle.path, folder)
     return folder
 
 
-def test_manifest_lists_every_file_with_its_hash(tiny_bundle):
-    m = tiny_bundle.manifest
-    on_disk = {p.name for p in tiny_bundle.path.iterdir()} - {"manifest.json"}
+def test_manifest_lists_every_file_with_its_hash(tiny_torch_bundle):
+    m = tiny_torch_bundle.manifest
+    on_disk = {p.name for p in tiny_torch_bundle.path.iterdir()} - {"manifest.json"}
     assert set(m["files"]) == on_disk == {"backbone.onnx", "backbone.int8.onnx", "pos_embed.npy", "head_stem.onnx",
                                           "head_query.onnx", "text_encoder.onnx", "tokenizer.json"}
     for name, meta in m["files"].items():
-        assert meta["sha256"] == sha256_file(tiny_bundle.path / name)
+        assert meta["sha256"] == sha256_file(tiny_torch_bundle.path / name)
     assert m["format"] == "uad-lite-bundle" and m["format_version"] == 1
     assert m["backbone"]["provenance"]["source"] == "random" and "licences" in m
     assert m["preprocess"]["max_side"] == 224
     assert m["parity"]["max_abs_map"] <= 1e-4 and m["parity"]["images"] == ["coffee.png", "chelsea.png"]
     assert 0 < m["parity"]["max_abs_map_int8"] < 0.2  # measured, recorded, not held to the tolerance
-    tiny_bundle.verify()
+    tiny_torch_bundle.verify()
 
 
 def test_verify_detects_an_altered_file(bundle_copy):
@@ -95,11 +95,11 @@ def test_the_default_bundle_lives_in_the_xdg_cache_and_its_absence_says_how_to_g
     assert "`uad-lite bundle build` (no torch needed)" in message and "`uad-lite bundle pull hf://" in message
 
 
-def test_bundle_maps_match_torch_on_real_images(tiny_bundle, tiny_torch_model):
+def test_bundle_maps_match_torch_on_real_images(tiny_torch_bundle, tiny_torch_model):
     """Parity, end to end through the public API: ONNX runtime maps vs the torch model's predict."""
     import uad_lite
 
-    model = uad_lite.load(tiny_bundle.path)
+    model = uad_lite.load(tiny_torch_bundle.path)
     texts = ["handle of the cup -- region to grasp and lift", "head of the cat -- region to pet", "saucer"]
     for image in EXAMPLES:
         maps = uad_lite.Affordance(image, model=model).query(texts)
@@ -107,11 +107,11 @@ def test_bundle_maps_match_torch_on_real_images(tiny_bundle, tiny_torch_model):
             np.testing.assert_allclose(m.array, tiny_torch_model.predict(image, text), atol=1e-4, rtol=0)
 
 
-def test_export_refuses_to_overwrite_and_replaces_atomically(tiny_torch_model, tiny_bundle, tmp_path):
+def test_export_refuses_to_overwrite_and_replaces_atomically(tiny_torch_model, tiny_torch_bundle, tmp_path):
     from uad_lite.export.bundle import ExportError, export_bundle
 
     out = tmp_path / "b"
-    shutil.copytree(tiny_bundle.path, out)
+    shutil.copytree(tiny_torch_bundle.path, out)
     with pytest.raises(ExportError, match="exists"):
         export_bundle(tiny_torch_model, out)
     before = json.loads((out / "manifest.json").read_text())["created"]
@@ -187,14 +187,14 @@ def test_a_flipped_byte_fails_at_load_not_with_a_wrong_map(bundle_copy):
     assert uad_lite.load(bundle_copy, precision="int8").precision == "int8"  # the files it loads are intact
 
 
-def test_only_the_files_a_model_loads_are_hashed_and_each_once(tiny_bundle, monkeypatch, tmp_path):
+def test_only_the_files_a_model_loads_are_hashed_and_each_once(tiny_torch_bundle, monkeypatch, tmp_path):
     from uad_lite.runtime import Model
 
     monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path))  # a first start: no hashes remembered yet
     hashed = []
     read = Bundle.read
     monkeypatch.setattr(Bundle, "read", lambda self, name: hashed.append(name) or read(self, name))
-    Model(Bundle.open(tiny_bundle.path)).text_encoder
+    Model(Bundle.open(tiny_torch_bundle.path)).text_encoder
     assert sorted(hashed) == ["backbone.onnx", "head_query.onnx", "head_stem.onnx", "pos_embed.npy",
                               "text_encoder.onnx", "tokenizer.json"]
 
