@@ -26,6 +26,7 @@ from uad_lite import weights
 from uad_lite.assets import EXAMPLES
 from uad_lite.atomic import write_atomic
 from uad_lite.bundle import DEFAULT_BUNDLE, FORMAT, FORMAT_VERSION, MANIFEST, Bundle, replace_folder, sha256_file
+from uad_lite.calibration import Calibration
 from uad_lite.errors import UADError, WeightsError
 from uad_lite.image import load_image
 from uad_lite.preprocess import Preprocess
@@ -67,8 +68,12 @@ def bundle_folder(out: Path, force: bool):
 
 
 def manifest(folder: Path, name: str, preprocess: dict, backbone: dict, head: dict, text_encoder: dict) -> dict:
-    """The manifest of a filled bundle folder: the sections given, licences, and every file's size and sha256."""
+    """The manifest of a filled bundle folder: the sections given (the head's with its provenance's calibration),
+    licences, and every file's size and sha256."""
     files = {p.name: {"bytes": p.stat().st_size, "sha256": sha256_file(p)} for p in sorted(folder.iterdir())}
+    calibration = head["provenance"].get("calibration")  # fitted after training: the runtime applies it
+    if calibration is not None:
+        head = {**head, "calibration": Calibration.from_dict(calibration).to_dict()}
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,

@@ -47,6 +47,9 @@ def add_parser(sub) -> None:
     q.add_argument("image", help="image file")
     q.add_argument("instruction", help='e.g. "handle of the mug -- region to grasp and lift"')
     q.add_argument("--out", type=Path, help="write the heat overlay here (PNG/JPEG)")
+    q.add_argument("--rescale", action="store_true",
+                   help="draw the overlay divided by the map's maximum (it says so in its corner); default: "
+                        "the values as they are")
     q.add_argument("--npy", type=Path, help="write the H x W float32 map here (.npy)")
     q.add_argument("--bundle", help="bundle folder or hf://owner/name[@revision] (default: the default bundle)")
     q.add_argument("--threads", type=int, help="onnxruntime threads (default: all CPUs)")
@@ -101,7 +104,7 @@ def _query(args) -> int:
                  providers=args.providers)
     result = Affordance(image, model=model).query(args.instruction)
     if args.out:
-        result.save(args.out)
+        result.save(args.out, normalize=args.rescale)
     if args.npy:
         import numpy as np
 
@@ -114,11 +117,11 @@ def _query(args) -> int:
             raise ConfigError(f"cannot write the map to {args.npy}: {e.strerror or e}") from None
     x, y = result.peak()
     summary = {"image": str(args.image), "instruction": result.instruction, "size": list(result.shape[::-1]),
-               "peak": [x, y], "max": round(float(result.array.max()), 4),
-               "mean": round(float(result.array.mean()), 4),
+               "peak": [x, y], "score": round(result.score, 4), "max": round(result.score, 4),
+               "mean": round(float(result.array.mean()), 4), "points": [list(p) for p in result.points()],
                "out": str(args.out) if args.out else None, "npy": str(args.npy) if args.npy else None}
-    print_result(args.json, summary, f"peak at (x={x}, y={y}), max {summary['max']}, mean {summary['mean']}"
-                 + (f"; overlay written to {args.out}" if args.out else ""))
+    print_result(args.json, summary, f"peak at (x={x}, y={y}), score {summary['score']}, mean {summary['mean']}"
+                 + (f"; overlay written to {args.out}" + (" (rescaled)" if args.rescale else "") if args.out else ""))
     return 0
 
 

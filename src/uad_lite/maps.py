@@ -16,6 +16,7 @@ from .atomic import atomic_path
 from .errors import ConfigError
 from .image import BAND_PIXELS
 
+POINT_GRID = 256  # AffordanceMap.points searches a grid of at most about this many cells per side
 # File extensions an overlay can be written as, and Pillow's format for each.
 OVERLAY_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF",
                    ".tiff": "TIFF", ".bmp": "BMP"}
@@ -33,8 +34,12 @@ JET = _jet_lut()
 def heat_overlay(image: np.ndarray, values: np.ndarray, alpha: float = 0.6, vmax: float = 1.0) -> Image.Image:
     """Blend a jet-coloured map (``values / vmax``, clipped to [0, 1]) onto an RGB image, more opaque where
     the map is high."""
-    out = Image.new("RGB", values.shape[::-1])
-    for top, band in overlay_bands(image, values, alpha, vmax):
+    return _assemble(overlay_bands(image, values, alpha, vmax), values.shape)
+
+
+def _assemble(bands: Iterator[tuple[int, np.ndarray]], shape: tuple[int, int]) -> Image.Image:
+    out = Image.new("RGB", shape[::-1])
+    for top, band in bands:
         out.paste(Image.fromarray(band), (0, top))
     return out
 
@@ -93,7 +98,9 @@ def overlay_format(path: str | os.PathLike) -> str:
 class AffordanceMap:
     """Per-pixel affordance for one instruction on one image.
 
-    `array` is float32, H x W (the input image's size), values in [0, 1].
+    `array` is float32, H x W (the input image's size), values in [0, 1]. With a calibrated bundle (the
+    default one is) the values are probabilities: the maximum, :attr:`score`, is how likely the peak lies on
+    the asked part, and is low when the image does not show the asked thing at all.
     """
 
     array: np.ndarray
@@ -104,27 +111,72 @@ class AffordanceMap:
     def shape(self) -> tuple[int, int]:
         return self.array.shape
 
+    @property
+    def score(self) -> float:
+        """The map's maximum: the probability that :meth:`peak` lies on the asked part (calibrated bundles);
+        below about 0.2 the image most likely does not show it."""
+        return float(self.array.max())
+
     def peak(self) -> tuple[int, int]:
         """(x, y) pixel of the maximum."""
         y, x = np.unravel_index(int(np.argmax(self.array)), self.array.shape)
         return int(x), int(y)
 
+    def points(self, k: int = 5, min_distance: int | None = None, border: int | None = None) -> list[tuple[int, int]]:
+        """Up to `k` (x, y) pixels, best first: local maxima of the map with a value above 0, each at least
+        `min_distance` pixels from every better one (default: a tenth of the shorter side) and `border` pixels
+        from the image's edge (default: a fiftieth of it). Candidates to try in turn, e.g. grasp points."""
+        if k < 1:
+            raise ConfigError(f"points: k must be at least 1, got {k}")
+        h, w = self.array.shape
+        side = min(h, w)
+        min_distance = max(1, side // 10) if min_distance is None else min_distance
+        border = max(1, side // 50) if border is None else border
+        if min_distance < 1 or border < 0:
+            raise ConfigError(f"points: min_distance must be at least 1 and border at least 0, got "
+                              f"{min_distance} and {border}")
+        inner = self.array[border:h - border, border:w - border]
+        if inner.size == 0:
+            return []
+        # Local maxima on a block-max grid of at most about POINT_GRID cells a side, refined inside their block.
+        step = max(1, -(-side // POINT_GRID))
+        rows, cols = -(-inner.shape[0] // step), -(-inner.shape[1] // step)
+        padded = np.zeros((rows * step, cols * step), np.float32)
+        padded[:inner.shape[0], :inner.shape[1]] = inner
+        blocks = padded.reshape(rows, step, cols, step).max(axis=(1, 3))
+        ring = np.pad(blocks, 1, constant_values=-np.inf)
+        around = np.max([ring[dy:dy + rows, dx:dx + cols] for dy in range(3) for dx in range(3)], axis=0)
+        candidates = np.flatnonzero((blocks >= around) & (blocks > 0))
+        found: list[tuple[int, int]] = []
+        for index in candidates[np.argsort(-blocks.ravel()[candidates], kind="stable")]:
+            by, bx = divmod(int(index), cols)
+            cell = padded[by * step:(by + 1) * step, bx * step:(bx + 1) * step]
+            dy, dx = np.unravel_index(int(np.argmax(cell)), cell.shape)
+            x, y = bx * step + dx + border, by * step + dy + border
+            if all((x - px) ** 2 + (y - py) ** 2 >= min_distance ** 2 for px, py in found):
+                found.append((int(x), int(y)))
+                if len(found) == k:
+                    break
+        return found
+
     def mask(self, threshold: float = 0.5) -> np.ndarray:
         """Boolean H x W mask of the pixels whose affordance is at least `threshold`."""
         return self.array >= threshold
 
-    def overlay(self, alpha: float = 0.6, normalize: bool = True) -> Image.Image:
-        """The map as a heat overlay on the image (PIL RGB image). With `normalize` the map is divided by
-        its maximum first, so that a map whose values are all low still shows where it points;
-        ``normalize=False`` draws the values as they are."""
-        return heat_overlay(self.image, self.array, alpha, self._vmax(normalize))
+    def overlay(self, alpha: float = 0.6, normalize: bool = False) -> Image.Image:
+        """The map as a heat overlay on the image (PIL RGB image), its values as they are (blue 0, red 1).
+        With `normalize` the map is divided by its maximum first, so that a faint map still shows where it
+        points; the overlay then says so in its top-left corner."""
+        return _assemble(self._bands(alpha, normalize), self.array.shape)
 
-    def _vmax(self, normalize: bool) -> float:
+    def _bands(self, alpha: float, normalize: bool) -> Iterator[tuple[int, np.ndarray]]:
         peak = float(self.array.max())
-        return peak if normalize and peak > 0 else 1.0
+        vmax = peak if normalize and peak > 0 else 1.0
+        bands = overlay_bands(self.image, self.array, alpha, vmax)
+        return _captioned(bands, f"rescaled: max {peak:.3f} shown as 1") if vmax != 1.0 else bands
 
-    def save(self, path: str | os.PathLike, alpha: float = 0.6, normalize: bool = True) -> None:
-        """Write the overlay to an image file (PNG, JPEG, ... by extension: `OVERLAY_FORMATS`). A PNG is
+    def save(self, path: str | os.PathLike, alpha: float = 0.6, normalize: bool = False) -> None:
+        """Write :meth:`overlay` to an image file (PNG, JPEG, ... by extension: `OVERLAY_FORMATS`). A PNG is
         written a band of rows at a time, so a huge map needs no second copy of the image."""
         fmt = overlay_format(path)
         if not Path(path).parent.is_dir():
@@ -133,7 +185,7 @@ class AffordanceMap:
             with atomic_path(path) as tmp:  # a killed write leaves the old file or none, never half a one
                 if fmt == "PNG":
                     h, w = self.array.shape
-                    write_png(tmp, overlay_bands(self.image, self.array, alpha, self._vmax(normalize)), w, h)
+                    write_png(tmp, self._bands(alpha, normalize), w, h)
                 else:
                     self.overlay(alpha, normalize).save(tmp, format=fmt)
         except OSError as e:
@@ -141,4 +193,19 @@ class AffordanceMap:
 
     def __repr__(self) -> str:
         h, w = self.array.shape
-        return (f"AffordanceMap({self.instruction!r}, {w}x{h}, max={self.array.max():.3f} at {self.peak()})")
+        return f"AffordanceMap({self.instruction!r}, {w}x{h}, score={self.score:.3f} at {self.peak()})"
+
+
+def _captioned(bands: Iterator[tuple[int, np.ndarray]], caption: str) -> Iterator[tuple[int, np.ndarray]]:
+    """`bands` with `caption` written white on black into the top-left corner of the first one."""
+    from PIL import ImageDraw
+
+    for top, band in bands:
+        if top == 0:
+            image = Image.fromarray(band)
+            draw = ImageDraw.Draw(image)
+            left, upper, right, lower = draw.textbbox((3, 2), caption)
+            draw.rectangle((0, 0, right + 3, lower + 2), fill=(0, 0, 0))
+            draw.text((3, 2), caption, fill=(255, 255, 255))
+            band = np.asarray(image)
+        yield top, band

@@ -18,6 +18,7 @@ from PIL import Image
 
 from . import posembed
 from .bundle import MANIFEST, Bundle, default_bundle_path
+from .calibration import Calibration
 from .errors import BundleError, ConfigError
 from .image import BAND_PIXELS, ImageLike, load_image
 from .maps import AffordanceMap
@@ -162,6 +163,10 @@ class Model:
         self._pos_table = _position_table(bundle, backbone["pos_embed"], channels if isinstance(channels, int) else None)
         self._pos_mode = backbone["pos_interpolation"]
         head = manifest["head"]
+        try:
+            self.calibration = Calibration.from_dict(head.get("calibration"))
+        except ConfigError as e:
+            raise BundleError(f"bundle {bundle.path}: {e}") from None
         # text_encoder: made when first needed, see `text_encoder`
         self._graphs = _Graphs(backbone_graph, self._session("stem", head["stem"]), self._session("query", head["query"]))
         self._pos_cache = LRU(POSITION_CACHE_SIZE)
@@ -290,7 +295,7 @@ class Model:
         logits = self.logits(feats, embeddings)
         maps = np.empty((len(logits), h, w), np.float32)
         for grid, out in zip(logits, maps):
-            upsample_bilinear(sigmoid(grid), h, w, out=out)
+            upsample_bilinear(sigmoid(self.calibration.logits(grid)), h, w, out=out)
         return maps
 
     def affordance(self, image: ImageLike) -> "Affordance":

@@ -11,6 +11,7 @@ from PIL import Image
 
 import uad_lite
 from uad_lite import metrics
+from uad_lite.calibration import expected_calibration_error
 from uad_lite.errors import ConfigError
 from uad_lite.evaluation.baselines import Uniform, build_methods, centred_gaussian
 from uad_lite.evaluation.datasets import AGD20K, MaskDataset
@@ -62,7 +63,13 @@ def test_end_to_end_on_a_mask_dataset_with_splits(tiny_model, mask_dataset, tmp_
 
     written = write_report(ev, tmp_path / "report", summary)
     names = {p.name for p in written}
-    assert names == {"summary.md", "summary.json", "summary.csv", "comparisons.csv", "items.csv", "figures-01.png"}
+    assert names == {"summary.md", "summary.json", "summary.csv", "comparisons.csv", "items.csv", "figures-01.png",
+                     "reliability.png"}
+    calibration = overall["calibration"]  # the model's maximum against its peak hit
+    maxima, hits = [r["model_max"] for r in ev.scored], [r["scores"]["model"]["peak_hit"] for r in ev.scored]
+    assert calibration["mean_max"] == pytest.approx(np.mean(maxima))
+    assert sum(b["n"] for b in calibration["reliability"]) == 4
+    assert calibration["ece"] == pytest.approx(expected_calibration_error(maxima, hits))
     assert json.loads((tmp_path / "report" / "summary.json").read_text())["groups"] == summary["groups"]
     rows = list(csv.DictReader(open(tmp_path / "report" / "summary.csv")))
     assert len(rows) == 3 * 4 * len(protocol.metrics)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path, write_atomic
+from ..calibration import expected_calibration_error, reliability
 from ..maps import heat_overlay
 from ..metrics import HIGHER_IS_BETTER
 from .baselines import MODEL
@@ -65,12 +66,24 @@ def summarize(evaluation, resamples: int = 2000, seed: int = 0, level: float = 0
                     low, high = _interval(boot[MODEL][:, j] - boot[b][:, j], level)
                     vs[b][k] = {"diff": float(values[MODEL][:, j].mean() - values[b][:, j].mean()),
                                 "low": low, "high": high, "better": low > 0 if HIGHER_IS_BETTER[k] else high < 0}
-        groups.append({"split": name, "n": len(records), "scores": scores, "vs": vs})
+        groups.append({"split": name, "n": len(records), "scores": scores, "vs": vs,
+                       "calibration": _calibration(records, metrics)})
     return {"run": evaluation.run, "metrics": metrics, "methods": methods,
             "bootstrap": {"resamples": resamples, "seed": seed, "level": level},
             "items": len(evaluation.records), "scored": len(evaluation.scored),
             "skipped": [{"id": r["id"], "reason": r["skipped"]} for r in evaluation.skipped],
             "groups": groups}
+
+
+def _calibration(records: list[dict], metrics: list[str]) -> dict | None:
+    """The model's map maximum read as the probability of a peak hit: ECE and reliability bins (None where
+    the protocol has no peak hit or the records carry no maximum)."""
+    if "peak_hit" not in metrics or not records or any("model_max" not in r for r in records):
+        return None
+    values = [r["model_max"] for r in records]
+    hits = [r["scores"][MODEL]["peak_hit"] for r in records]
+    return {"ece": expected_calibration_error(values, hits), "mean_max": float(np.mean(values)),
+            "reliability": reliability(values, hits)}
 
 
 def _number(value: float, sign: bool = False) -> str:
@@ -101,6 +114,10 @@ def markdown(summary: dict, figures: list[str] = ()) -> str:
         for method, scores in group["scores"].items():
             cells = [f"{_number(s['mean'])} [{_number(s['low'])}, {_number(s['high'])}]" for s in scores.values()]
             lines.append(f"| {_method_label(method, run)} | " + " | ".join(cells) + " |")
+        if group.get("calibration"):
+            c = group["calibration"]
+            lines += ["", f"Calibration: the model's maximum (mean {_number(c['mean_max'])}) read as the chance that "
+                      f"its peak is on the part has an expected calibration error of {_number(c['ece'])}."]
         if group["vs"]:
             lines += ["", "Model minus baseline, paired bootstrap interval (✓ where it excludes 0 on the "
                       "model's side):", "", header.replace("| method |", "| baseline |"), rule]
@@ -130,6 +147,8 @@ def overview(summaries: list[dict]) -> str:
     boot, run = summaries[0]["bootstrap"], summaries[0]["run"]
     columns = [f"{m} {LABELS[k]}" for m in methods for k in metrics]
     columns += [f"model - {b} {LABELS[k]}" for b in baselines for k in metrics]
+    calibrated = MODEL in methods and all(g.get("calibration") for s in summaries for g in s["groups"])
+    columns += ["model ECE"] if calibrated else []
     lines = [f"{_method_label(MODEL, run) if run.get('model') else 'baselines only'}: mean [{boot['level']:.0%} "
              f"bootstrap interval] over items ({boot['resamples']} resamples, seed {boot['seed']}); model minus "
              "baseline intervals are paired, ✓ where they exclude 0 on the model's side.",
@@ -145,6 +164,8 @@ def overview(summaries: list[dict]) -> str:
                     d = group["vs"][b][k]
                     cells.append(f"{_number(d['diff'], True)} [{_number(d['low'], True)}, {_number(d['high'], True)}]"
                                  f"{' ✓' if d['better'] else ''}")
+            if calibrated:
+                cells.append(_number(group["calibration"]["ece"]))
             lines.append(f"| {name} | {data.get('text_field', '')} | {group['split']} | {group['n']} | "
                          + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -224,6 +245,24 @@ def figure_grid(evaluation, entries: list, path: Path) -> None:
     fig.savefig(path, format="png")
 
 
+def reliability_figure(group: dict, path: Path) -> None:
+    """The reliability diagram of one split's calibration: observed peak-hit rate against the map's maximum,
+    per bin (marker area by count), beside the diagonal of perfect calibration."""
+    from matplotlib.figure import Figure
+
+    rows = group["calibration"]["reliability"]
+    fig = Figure(figsize=(3.6, 3.4), dpi=110)
+    ax = fig.subplots()
+    ax.plot([0, 1], [0, 1], color="grey", linewidth=0.8, linestyle="--")
+    ax.scatter([r["predicted"] for r in rows], [r["observed"] for r in rows], s=[12 + 4 * r["n"] for r in rows],
+               alpha=0.7)
+    ax.set(xlim=(0, 1), ylim=(0, 1), xlabel="map maximum (bin mean)", ylabel="peak on the part (rate)",
+           title=f"{group['split']}: ECE {group['calibration']['ece']:.3f}, {group['n']} items")
+    ax.title.set_fontsize(9)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+
+
 def write_report(evaluation, folder: str | Path, summary: dict) -> list[Path]:
     """Write the tables and figure grids into `folder` (each file atomically); return their paths."""
     folder = Path(folder)
@@ -237,6 +276,10 @@ def write_report(evaluation, folder: str | Path, summary: dict) -> list[Path]:
     for stale in folder.glob("figures-*.png"):  # pages left by an earlier run with more figures
         if stale.name not in figures:
             stale.unlink()
+    if summary["groups"] and summary["groups"][-1].get("calibration"):
+        with atomic_path(folder / "reliability.png") as tmp:
+            reliability_figure(summary["groups"][-1], tmp)
+        figures.append("reliability.png")
     outputs = {"summary.md": markdown(summary, figures), "summary.json": json.dumps(summary, indent=2) + "\n",
                "summary.csv": _csv(summary_rows(summary)), "comparisons.csv": _csv(comparison_rows(summary)),
                "items.csv": _csv(item_rows(evaluation))}

@@ -17,7 +17,7 @@ from PIL import Image
 from ..errors import MetricError
 from ..image import load_image
 from ..runtime import Model
-from .baselines import Scene
+from .baselines import MODEL, Scene
 from .protocols import Protocol
 from .store import MemoryStore
 
@@ -119,6 +119,8 @@ def evaluate(dataset, protocol: Protocol, methods: list, model: Model | None = N
             continue
         maps = {m.name: protocol.finish(m.predict(scene, item.text), target) for m in methods}
         record["scores"] = {name: protocol.score(pred, target) for name, pred in maps.items()}
+        if MODEL in maps:  # what the model's values say: checked against its peak hit (calibration)
+            record["model_max"] = float(maps[MODEL].max())
         if index in drawn:
             arrays = {"image": _thumbnail(scene.rgb), "target": _thumbnail(target.astype(np.float32))}
             arrays.update({f"map_{name}": _thumbnail(pred.astype(np.float32)) for name, pred in maps.items()})

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..calibration import Calibration
 from ..errors import WeightsError
 from ..image import ImageLike, load_image
 from ..preprocess import Preprocess
@@ -98,12 +99,14 @@ class TorchAffordanceModel(nn.Module):
     runs again for every query.
     """
 
-    def __init__(self, backbone: DinoBackbone, head: FiLMHead, text_encoder, preprocess: Preprocess):
+    def __init__(self, backbone: DinoBackbone, head: FiLMHead, text_encoder, preprocess: Preprocess,
+                 calibration: Calibration = Calibration()):
         super().__init__()
         self.backbone = backbone
         self.head = head.eval()
         self.text_encoder = text_encoder
         self.preprocess = preprocess
+        self.calibration = calibration
 
     @classmethod
     def from_checkpoint(cls, checkpoint: Checkpoint | str | Path) -> "TorchAffordanceModel":
@@ -117,7 +120,7 @@ class TorchAffordanceModel(nn.Module):
             head.load_state_dict(checkpoint.head_state)
         except RuntimeError as e:
             raise WeightsError(f"head weights do not fit the head config: {e}") from None
-        return cls(backbone, head, text, cfg.preprocess)
+        return cls(backbone, head, text, cfg.preprocess, Calibration.from_dict(checkpoint.meta.get("calibration")))
 
     @torch.no_grad()
     def backbone_features(self, image: ImageLike) -> torch.Tensor:
@@ -130,7 +133,8 @@ class TorchAffordanceModel(nn.Module):
         backbone (the runtime's `Model.maps_from_embeddings` takes the features it computed instead)."""
         rgb = load_image(image)
         lang = torch.from_numpy(np.asarray(embeddings, np.float32))
-        prob = torch.sigmoid(self.head(self.backbone_features(rgb), lang))
+        logits = self.head(self.backbone_features(rgb), lang)
+        prob = torch.sigmoid(logits * self.calibration.scale + self.calibration.bias)
         up = nn.functional.interpolate(prob, size=rgb.shape[:2], mode="bilinear", align_corners=False)
         return up[:, 0].numpy()
 

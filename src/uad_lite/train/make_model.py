@@ -9,6 +9,7 @@ Stages, each resumable and timed (printed, and kept in ``WORK/stages.json``):
 3. ``cache``: every view once through the backbone, with its targets;
 4. ``train NAME``: a head on the cache: ``model`` (the ``rooms`` preset, every category: the shipped
    head) and/or ``study`` (the ``rooms-study`` preset: the held-out study);
+   ``calibrate NAME``: its map values fitted on the val rooms (:mod:`uad_lite.train.calibrate`);
 5. ``release``: the model's head as ``config.json`` + ``head.safetensors`` (into ``--release``);
 6. ``evaluate NAME``: the head exported as a bundle and scored on its rendered held-out set, beside the
    baselines (``WORK/NAME.report``).
@@ -80,6 +81,8 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
     from ..annotate.room_dataset import RoomConfig, RoomDataset, build_rooms
     from ..annotate.rooms import surface_textures
     from ..nn.model import load_checkpoint, save_head_folder
+    from .cache import FeatureCache
+    from .calibrate import calibrate_checkpoint
     from .recipe import room_cache, run_rooms
     from .trainer import load_config
 
@@ -103,6 +106,10 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
         if not (checkpoint.exists() and _epochs_done(checkpoint) >= config.epochs):
             stages.run(f"train {name}", lambda: run_rooms(data, checkpoint, config, resume=checkpoint.exists(),
                                                           cache_dir=cache))
+        if "calibration" not in load_checkpoint(checkpoint).meta:
+            record = stages.run(f"calibrate {name}", lambda: calibrate_checkpoint(checkpoint, FeatureCache(cache)))
+            print(f"calibration on the val rooms: ECE {record['ece_before']} -> {record['ece']}, absent objects "
+                  f"below {record['absent_below']['score']}: {record['absent_below']['share']:.0%}", flush=True)
         if name == "model" and release:
             stages.run("release", lambda: save_head_folder(release, load_checkpoint(checkpoint)))
         if evaluate:
