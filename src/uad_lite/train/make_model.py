@@ -82,7 +82,6 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
     from ..annotate.rooms import surface_textures
     from ..nn.model import load_checkpoint, save_head_folder
     from .cache import FeatureCache
-    from .calibrate import calibrate_checkpoint
     from .recipe import room_cache, run_rooms
     from .trainer import load_config
 
@@ -107,14 +106,26 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
             stages.run(f"train {name}", lambda: run_rooms(data, checkpoint, config, resume=checkpoint.exists(),
                                                           cache_dir=cache))
         if "calibration" not in load_checkpoint(checkpoint).meta:
-            record = stages.run(f"calibrate {name}", lambda: calibrate_checkpoint(checkpoint, FeatureCache(cache)))
-            print(f"calibration on the val rooms: ECE {record['ece_before']} -> {record['ece']}, absent objects "
-                  f"below {record['absent_below']['score']}: {record['absent_below']['share']:.0%}", flush=True)
+            _calibrate(stages, name, checkpoint, FeatureCache(cache))
         if name == "model" and release:
             stages.run("release", lambda: save_head_folder(release, load_checkpoint(checkpoint)))
         if evaluate:
             stages.run(f"evaluate {name}", lambda: _evaluate(work, name, checkpoint))
     print(f"stage times (s): {json.dumps(stages.record)}")
+
+
+def _calibrate(stages: Stages, name: str, checkpoint: Path, cache) -> None:
+    """The `calibrate NAME` stage; a cache too small to fit on (no val rooms: tiny runs) leaves the head
+    uncalibrated, and says so."""
+    from .calibrate import calibrate_checkpoint
+
+    try:
+        record = stages.run(f"calibrate {name}", lambda: calibrate_checkpoint(checkpoint, cache))
+    except ConfigError as e:
+        print(f"[calibrate {name}] skipped, the head stays uncalibrated: {e}", flush=True)
+        return
+    print(f"calibration on the val rooms: ECE {record['ece_before']} -> {record['ece']}; absent objects below "
+          f"{record['absent_below']['score']}: {record['absent_below']['share']:.0%}", flush=True)
 
 
 def _epochs_done(checkpoint: Path) -> int:
