@@ -147,7 +147,7 @@ def test_a_head_on_an_intermediate_layer(tiny, tiny_installed, tmp_path):
     image = EXAMPLES[0]
     features = ours.features(image).features
     np.testing.assert_allclose(features, torch_model.backbone_features(image).numpy(), atol=1e-4)
-    assert np.abs(features - full.features(image).numpy()).max() > 0.1  # not the last block's
+    assert np.abs(features - full.backbone_features(image).numpy()).max() > 0.1  # not the last block's
     for m, t, text in zip(ours.affordance(image).query(TEXTS), theirs.affordance(image).query(TEXTS), TEXTS):
         np.testing.assert_allclose(m.array, torch_model.predict(image, text), atol=1e-4, rtol=0)
         np.testing.assert_allclose(t.array, m.array, atol=1e-4, rtol=0)

@@ -29,6 +29,6 @@ def mug_asset(tmp_path_factory) -> Asset:
 
 
 @pytest.fixture(scope="session")
-def small_config(tiny_bundle) -> AnnotateConfig:
+def small_config(tiny_torch_bundle) -> AnnotateConfig:
     """Four small views and a tiny backbone: a whole object in about a second."""
-    return AnnotateConfig(views=4, size=64, feature_side=56, max_points=1500, bundle=str(tiny_bundle.path), threads=1)
+    return AnnotateConfig(views=4, size=64, feature_side=56, max_points=1500, bundle=str(tiny_torch_bundle.path), threads=1)

@@ -25,18 +25,18 @@ def mesh_folder(tmp_path):
     return mug_meshes(tmp_path / "meshes", ["m1"])
 
 
-def annotate_args(mesh_folder, out, tiny_bundle):
+def annotate_args(mesh_folder, out, tiny_torch_bundle):
     return ["annotate", "--source", "folder", "--source-option", f"path={mesh_folder}", "--out", str(out),
-            "--views", "3", "--size", "64", "--feature-side", "56", "--bundle", str(tiny_bundle.path),
+            "--views", "3", "--size", "64", "--feature-side", "56", "--bundle", str(tiny_torch_bundle.path),
             "--jobs", "1", "--no-progress"]
 
 
-def test_annotate_and_show(mesh_folder, tmp_path, tiny_bundle, capsys):
+def test_annotate_and_show(mesh_folder, tmp_path, tiny_torch_bundle, capsys):
     out = tmp_path / "data"
-    assert main(annotate_args(mesh_folder, out, tiny_bundle) + ["--json"]) == 0
+    assert main(annotate_args(mesh_folder, out, tiny_torch_bundle) + ["--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["done"] == 1 and summary["instructions"] == 1 and summary["views"] == 3
-    assert main(annotate_args(mesh_folder, out, tiny_bundle)) == 0          # rerun: nothing to do
+    assert main(annotate_args(mesh_folder, out, tiny_torch_bundle)) == 0          # rerun: nothing to do
     assert "0 done, 0 failed, 1 already finished" in capsys.readouterr().out
     ds = AnnotationDataset(out)
     assert ds.instructions() == ["handle of the mug -- region to grasp and lift"]
@@ -55,8 +55,8 @@ def test_annotate_and_show(mesh_folder, tmp_path, tiny_bundle, capsys):
     (["--threads", "0"], "threads must be between 1 and"),
     (["--threads", "100000"], "threads must be between 1 and"),
 ])
-def test_bad_input_is_one_line_and_exit_2(extra, message, mesh_folder, tmp_path, tiny_bundle):
-    args = annotate_args(mesh_folder, tmp_path / "o", tiny_bundle) + extra
+def test_bad_input_is_one_line_and_exit_2(extra, message, mesh_folder, tmp_path, tiny_torch_bundle):
+    args = annotate_args(mesh_folder, tmp_path / "o", tiny_torch_bundle) + extra
     proc = subprocess.run([sys.executable, "-m", "uad_lite", *args], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if "GLFW" not in l and "warnings.warn" not in l]
@@ -118,14 +118,14 @@ def vlm_args(server):
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
-def test_killed_run_leaves_no_process_and_resumes_without_losing_or_redoing_work(tmp_path, tiny_bundle, jobs):
+def test_killed_run_leaves_no_process_and_resumes_without_losing_or_redoing_work(tmp_path, tiny_torch_bundle, jobs):
     """SIGKILL the real command once one object is finished and every job waits on the VLM (a local server
     that answers the first request and holds the others): no worker outlives it, and the rerun keeps the
     finished object and does the rest. The kill comes at a known point, however fast the machine is."""
     out, gate = tmp_path / "data", threading.Event()
     with ScriptedServer("openai", [("answer", GOOD), ("block", gate, GOOD)]) as server:
         meshes = mug_meshes(tmp_path / "meshes", ["m0", "m1", "m2"])
-        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, out, tiny_bundle), "--jobs", str(jobs),
+        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, out, tiny_torch_bundle), "--jobs", str(jobs),
                *vlm_args(server)]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         try:
@@ -158,11 +158,11 @@ def sigint_caught():
         signal.signal(signal.SIGINT, previous)
 
 
-def test_ctrl_c_stops_the_workers_and_ends_in_one_line(tmp_path, tiny_bundle):
+def test_ctrl_c_stops_the_workers_and_ends_in_one_line(tmp_path, tiny_torch_bundle):
     gate = threading.Event()
     with ScriptedServer("openai", [("block", gate, GOOD)]) as server:
         meshes = mug_meshes(tmp_path / "meshes", ["m0", "m1"])
-        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, tmp_path / "d", tiny_bundle), "--jobs", "2",
+        cmd = [sys.executable, "-m", "uad_lite", *annotate_args(meshes, tmp_path / "d", tiny_torch_bundle), "--jobs", "2",
                *vlm_args(server)]
         with sigint_caught():
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
