@@ -34,6 +34,7 @@ from .observations import OBSERVATION_KINDS
 from .train import TrainConfig, load_checkpoint, summary, train_policy
 
 NOVEL = ("instance", "category", "instruction")  # the settings the target averages over (with pose apart)
+STUDY_STEPS = TrainConfig().steps  # a run of other length names its --steps in the cell's command
 
 
 def default_study_dir() -> Path:
@@ -137,7 +138,8 @@ def _cell_runs(runs: list[dict], trials: int) -> list[dict]:
         first = min(seeds, default=0)
         out.append({"train_seed": r["train_seed"], "episode_seeds": [first, first + trials - 1],
                     "trials_done": len(done), "successes": sum(o["success"] for o in done),
-                    "train": f"uad-lite robot train --task {r['task']} --obs {r['obs']} --seed {r['train_seed']}",
+                    "train": f"uad-lite robot train --task {r['task']} --obs {r['obs']} --seed {r['train_seed']}"
+                             + ("" if r.get("trained_steps", STUDY_STEPS) == STUDY_STEPS else f" --steps {r['trained_steps']}"),
                     "eval": f"uad-lite robot eval --task {r['task']} --setting {r['setting']} --obs {r['obs']} "
                             f"--train-seed {r['train_seed']} --seed {first} --trials {trials} --record {r['path']}"})
     return out

@@ -22,7 +22,8 @@ def test_the_report_gives_each_cell_its_seeds_and_commands(tiny_checkpoint, tmp_
     assert [r["train_seed"] for r in runs] == [2, 0]  # by record name: insert-pose-oracle-seed2.json sorts first
     for r in runs:
         assert r["episode_seeds"] == [3, 4] and r["trials_done"] == 2 and 0 <= r["successes"] <= 2
-        assert r["train"] == f"uad-lite robot train --task insert --obs oracle --seed {r['train_seed']}"
+        # (the tiny policy's 120 steps are not the study's, so its command names them)
+        assert r["train"] == f"uad-lite robot train --task insert --obs oracle --seed {r['train_seed']} --steps 120"
         assert r["eval"].startswith(f"uad-lite robot eval --task insert --setting pose --obs oracle --train-seed "
                                     f"{r['train_seed']} --seed 3 --trials 2 --record {study}")
     assert json.loads((study / "results.json").read_text())["cells"] == report["cells"]
