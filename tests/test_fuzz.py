@@ -217,6 +217,8 @@ def test_server_request_parser(demo_server, method, path, length, headers, body)
                 answer += chunk
         except ConnectionResetError:
             pass
+    while answer.startswith(b"HTTP/1.1 100 Continue\r\n\r\n"):  # an interim answer to "Expect: 100-continue"
+        answer = answer[len(b"HTTP/1.1 100 Continue\r\n\r\n"):]
     if answer.startswith(b"HTTP/"):
         status = int(answer.split(b" ", 2)[1])
         assert status in {200, 400, 403, 404, 405, 408, 411, 413, 415, 501, 503}, answer[:300]

@@ -34,18 +34,21 @@ def test_session_providers_are_what_onnxruntime_runs_on(model):
     assert model.session_providers == ["CPUExecutionProvider"] and model.providers == ["CPUExecutionProvider"]
 
 
-def test_overlay_is_scaled_to_the_maximum_unless_asked_not_to():
+def test_overlay_draws_the_values_as_they_are_unless_asked_to_rescale():
     from uad_lite.maps import AffordanceMap, heat_overlay
 
-    image = np.full((4, 4, 3), 128, np.uint8)
-    values = np.zeros((4, 4), np.float32)
-    values[1, 2] = 0.2
+    image = np.full((40, 200, 3), 128, np.uint8)
+    values = np.zeros((40, 200), np.float32)
+    values[30, 150] = 0.2
     m = AffordanceMap(values, image, "x")
-    np.testing.assert_array_equal(np.asarray(m.overlay()), np.asarray(heat_overlay(image, values / 0.2)))
-    np.testing.assert_array_equal(np.asarray(m.overlay(normalize=False)), np.asarray(heat_overlay(image, values)))
-    assert np.abs(np.asarray(m.overlay(), np.int16) - 128).max() > np.abs(np.asarray(m.overlay(normalize=False), np.int16) - 128).max()
-    blank = AffordanceMap(np.zeros((4, 4), np.float32), image, "x")
-    np.testing.assert_array_equal(np.asarray(blank.overlay()), image)  # an all-zero map draws nothing
+    np.testing.assert_array_equal(np.asarray(m.overlay()), np.asarray(heat_overlay(image, values)))
+    rescaled = np.asarray(m.overlay(normalize=True))
+    # below the caption ("rescaled: max 0.200 shown as 1" in the top-left corner) it is the map over its maximum
+    np.testing.assert_array_equal(rescaled[20:], np.asarray(heat_overlay(image, values / 0.2))[20:])
+    assert np.abs(rescaled[30, 150].astype(int) - 128).max() > np.abs(np.asarray(m.overlay())[30, 150].astype(int) - 128).max()
+    blank = AffordanceMap(np.zeros((40, 200), np.float32), image, "x")
+    for normalize in (False, True):
+        np.testing.assert_array_equal(np.asarray(blank.overlay(normalize=normalize)), image)  # nothing to draw
 
 
 def test_list_in_list_out_and_same_maps_as_single_queries(model):

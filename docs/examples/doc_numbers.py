@@ -67,8 +67,9 @@ def read_block(model) -> str:
     lines = ["```python", '>>> a = uad_lite.Affordance("src/uad_lite/assets/coffee.png")']
     for name, m in (("handle", handle), ("inside", inside)):
         lines += [f'>>> {name} = a.query("{m.instruction}")', f">>> {name}", repr(m)]
-    lines += [">>> float(inside.array.mean()), int(inside.mask(0.5).sum())",
-              repr((round(float(inside.array.mean()), 4), int(inside.mask(0.5).sum()))), "```"]
+    lines += [">>> round(inside.score, 3), inside.points(3)", repr((round(inside.score, 3), inside.points(3))),
+              ">>> int(inside.mask(0.5).sum()), int(handle.mask(0.5).sum())",
+              repr((int(inside.mask(0.5).sum()), int(handle.mask(0.5).sum()))), "```"]
     return "\n".join(lines) + "\n"
 
 

@@ -74,12 +74,13 @@ def test_room_training_end_to_end(rooms, tmp_path, preset):
     usable = {cache.instructions[i] for t in phrasing_table(cache, held) for i in t}
     assert not usable & held, "training never draws a held-out phrasing"
     assert set(ck.meta["train_config"]["train_groups"]) == ({"train", "heldout"} if preset == "rooms" else {"train"})
-    record = calibrate_checkpoint(out, cache, groups=("train", "heldout", "val"))
-    meta = load_checkpoint(out).meta
-    assert meta["calibration"] == Calibration.from_dict(meta["calibration"]).to_dict()
-    assert meta["calibration_fit"] == record and record["queries"] == len(peak_outcomes(ck_head(out), cache,
-                                                                                          ("train", "heldout", "val"))["hit"])
-    assert 0 <= record["ece"] <= 1 and record["absent"] > 0 and 0 <= record["absent_below"]["share"] <= 1
+    if preset == "rooms":  # the shipped kind of head is calibrated (here on every view: a tiny cache)
+        record = calibrate_checkpoint(out, cache, groups=("train", "heldout", "val"))
+        meta = load_checkpoint(out).meta
+        assert meta["calibration"] == Calibration.from_dict(meta["calibration"]).to_dict()
+        assert meta["calibration_fit"] == record
+        assert record["queries"] == len(peak_outcomes(ck_head(out), cache, ("train", "heldout", "val"))["hit"])
+        assert 0 <= record["ece"] <= 1 and record["absent"] > 0 and 0 <= record["absent_below"]["share"] <= 1
     rows = [json.loads(r) for r in (tmp_path / "ck.pt.heldout" / "annotations.jsonl").read_text().splitlines()]
     assert rows and {r["split"] for r in rows} <= {"train", "novel_instance", "novel_category", "novel_instruction"}
     for r in rows:

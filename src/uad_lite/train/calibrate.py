@@ -80,7 +80,9 @@ def calibrate_checkpoint(checkpoint: str | Path, cache: FeatureCache, groups: tu
     """Fit `checkpoint`'s calibration on `cache`'s `groups` and write it into the checkpoint's meta
     (``calibration``: scale and bias; ``calibration_fit``: :func:`calibration_record`), atomically; a training
     file or a released head folder. Returns the fit record."""
-    from ..atomic import write_json
+    import json
+
+    from ..atomic import write_atomic
 
     checkpoint = Path(checkpoint)
     loaded = load_checkpoint(checkpoint)
@@ -89,12 +91,10 @@ def calibrate_checkpoint(checkpoint: str | Path, cache: FeatureCache, groups: tu
     outcomes = peak_outcomes(head, cache, groups)
     calibration = fit(outcomes["logit"], outcomes["hit"] & outcomes["present"])
     record = {"groups": list(groups), **calibration_record(outcomes, calibration)}
-    if checkpoint.is_dir():
-        import json
-
+    if checkpoint.is_dir():  # a released head folder: its config.json, written as save_head_folder writes it
         doc = json.loads((checkpoint / "config.json").read_text())
         doc["meta"] = {**doc.get("meta", {}), "calibration": calibration.to_dict(), "calibration_fit": record}
-        write_json(checkpoint / "config.json", doc)
+        write_atomic(checkpoint / "config.json", json.dumps(doc, indent=2) + "\n")
     else:
         doc = load_state(checkpoint)
         doc["meta"] = {**doc.get("meta", {}), "calibration": calibration.to_dict(), "calibration_fit": record}
