@@ -419,11 +419,6 @@ class Affordance:
         self.model._load_text_encoder()  # a query follows: the first one's text encoder loads meanwhile
         self.features = self.model.features(image)
 
-    @property
-    def image(self) -> np.ndarray:
-        return self.features.image
-
-    @overload
     @classmethod
     def from_features(cls, features: ImageFeatures, model: Model) -> "Affordance":
         """An image whose features `model` computed already (``model.features(image)``): no backbone pass."""
@@ -431,6 +426,11 @@ class Affordance:
         affordance.model, affordance.features = model, features
         return affordance
 
+    @property
+    def image(self) -> np.ndarray:
+        return self.features.image
+
+    @overload
     def query(self, instruction: str) -> AffordanceMap: ...
 
     @overload
