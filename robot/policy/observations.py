@@ -33,6 +33,7 @@ record it, so a policy trained on an older version is refused rather than fed in
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from dataclasses import dataclass
@@ -139,6 +140,14 @@ class BackboneViews:
     """Per-object affordance maps and whole-frame DINOv2 features of camera images from one uad-lite model."""
 
     def __init__(self, model):
+        # The affordance observation is the head's own map. A bundle's calibration (a rescaling of the logits into
+        # probabilities for users) would change what a policy sees without changing the bundle's fingerprint, so
+        # the maps here are computed without it (a shallow copy: the graphs and caches stay shared).
+        if getattr(model, "calibration", None) is not None:
+            from ...calibration import Calibration
+
+            model = copy.copy(model)
+            model.calibration = Calibration()
         self.model = model
 
     def affordance(self, rgb: np.ndarray, objects: np.ndarray, points: np.ndarray, instruction: str) -> np.ndarray:
