@@ -1,6 +1,7 @@
 """The shipped default head (export/default_model), end to end on the real default weights."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -45,6 +46,19 @@ def test_default_bundle_builds_with_parity_and_follows_the_instruction(default_b
     # head's maps on this photo top out at 0.10-0.12).
     (hx, hy), (ix, iy) = handle.peak(), inside.peak()
     assert inside.array[hy, hx] < 0.5 * inside.array.max() and handle.array[iy, ix] < 0.5 * handle.array.max()
+
+
+def test_the_shipped_head_is_calibrated_on_the_val_rooms():
+    """Its maximum reads as the chance that the peak is on the part: fitted and checked on rendered views no
+    head trained on (``make model``'s calibrate stage); the bundle carries the fit into its head section."""
+    from uad_lite.calibration import Calibration
+    from uad_lite.export.builder import read_head_folder
+
+    doc, _ = read_head_folder(Path(DEFAULT_CHECKPOINT))
+    calibration, fit = Calibration.from_dict(doc["meta"]["calibration"]), doc["meta"]["calibration_fit"]
+    assert calibration != Calibration() and fit["groups"] == ["val"]
+    assert fit["ece"] <= 0.1 < fit["ece_before"] and fit["queries"] > 1000
+    assert sum(b["n"] for b in fit["reliability"]) == fit["queries"]
 
 
 # The coffee photo's parts, in pixels of the 600 x 400 image: the mug's handle and the coffee's surface.

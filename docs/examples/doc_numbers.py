@@ -37,7 +37,9 @@ SIZE_BINS = ((0.0, 1.0), (1.0, 3.0), (3.0, 100.0))  # the part's share of the im
 def head_sha256() -> str:
     from uad_lite.export.builder import DEFAULT_CHECKPOINT
 
-    return hashlib.sha256((Path(DEFAULT_CHECKPOINT) / "head.safetensors").read_bytes()).hexdigest()[:16]
+    folder = Path(DEFAULT_CHECKPOINT)  # the weights and the config (its calibration changes the maps too)
+    return hashlib.sha256(b"".join((folder / name).read_bytes() for name in ("head.safetensors", "config.json"))
+                          ).hexdigest()[:16]
 
 
 def curl_block(model) -> str:
