@@ -96,14 +96,15 @@ def backbone_passes(page) -> int:
     return int(page.get_attribute("#status", "data-backbone-passes"))
 
 
-def assert_shows_a_map(pixels: np.ndarray, photo: np.ndarray, peak: tuple[int, int]) -> None:
-    """The overlay colours a region of the photo: not nothing, not everything (the peak's marker left out)."""
+def assert_shows_a_map(pixels: np.ndarray, photo: np.ndarray, peak: tuple[int, int], top: float) -> None:
+    """The overlay colours a region of the photo: not nothing, not everything (the peak's marker left out), as
+    strongly as the map's maximum `top` says (the overlay draws the values as they are: 50 levels at 1)."""
     assert pixels.shape == photo.shape
     heat = np.abs(pixels.astype(np.int16) - photo).mean(axis=2)
     yy, xx = np.mgrid[:heat.shape[0], :heat.shape[1]]
     heat = heat[(xx - peak[0]) ** 2 + (yy - peak[1]) ** 2 > 30 ** 2]
     lit = float((heat > 20).mean())
-    assert heat.max() > 50 and 0.01 < lit < 0.5, (heat.max(), lit)
+    assert heat.max() > 50 * top and 0.01 < lit < 0.5, (heat.max(), top, lit)
 
 
 def add_instruction(page, text: str, cards: int) -> dict:
@@ -159,7 +160,7 @@ def test_the_page_in_a_real_browser(server, default_bundle, tmp_path, capsys):
             first = add_instruction(page, INSTRUCTIONS[0], 1)
             photo = np.asarray(Image.open(COFFEE).convert("RGB")).astype(np.int16)
             shown = canvas_pixels(page, 1)
-            assert_shows_a_map(shown, photo, peak_of(page, 1))
+            assert_shows_a_map(shown, photo, peak_of(page, 1), float(page.get_attribute(".card:nth-child(1)", "data-max")))
             assert backbone_passes(page) == 1
 
             extra = [add_instruction(page, text, i + 2) for i, text in enumerate(INSTRUCTIONS[1:])]
