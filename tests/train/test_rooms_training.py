@@ -17,23 +17,15 @@ from uad_lite.nn.head import HeadConfig
 from uad_lite.nn.model import ModelConfig
 from uad_lite.preprocess import Preprocess
 from uad_lite.calibration import Calibration
-from uad_lite.nn.head import FiLMHead
 from uad_lite.nn.model import load_checkpoint
 from uad_lite.train.cache import FeatureCache
-from uad_lite.train.calibrate import calibrate_checkpoint, peak_outcomes
+from uad_lite.train.calibrate import calibrate_checkpoint, load_head, peak_outcomes
 from uad_lite.train.data import SplitConfig, hold_out_phrasings
 from uad_lite.train.recipe import run
 from uad_lite.train.trainer import load_config, phrasing_table
 
 TINY_MODEL = ModelConfig(head=HeadConfig(in_channels=DIM, lang_dim=LANG, filters=(16, 8, 1)),
                          preprocess=Preprocess(max_side=112))
-
-
-def ck_head(path) -> FiLMHead:
-    loaded = load_checkpoint(path)
-    head = FiLMHead(loaded.config.head)
-    head.load_state_dict(loaded.head_state)
-    return head
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +71,7 @@ def test_room_training_end_to_end(rooms, tmp_path, preset):
         meta = load_checkpoint(out).meta
         assert meta["calibration"] == Calibration.from_dict(meta["calibration"]).to_dict()
         assert meta["calibration_fit"] == record
-        assert record["queries"] == len(peak_outcomes(ck_head(out), cache, ("train", "heldout", "val"))["hit"])
+        assert record["queries"] == len(peak_outcomes(load_head(out), cache, ("train", "heldout", "val"))["hit"])
         assert 0 <= record["ece"] <= 1 and record["absent"] > 0 and 0 <= record["absent_below"]["share"] <= 1
     rows = [json.loads(r) for r in (tmp_path / "ck.pt.heldout" / "annotations.jsonl").read_text().splitlines()]
     assert rows and {r["split"] for r in rows} <= {"train", "novel_instance", "novel_category", "novel_instruction"}

@@ -10,15 +10,11 @@ import torch
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import roc_auc_score
 from uad_lite.calibration import expected_calibration_error
-from uad_lite.nn.head import FiLMHead
-from uad_lite.nn.model import load_checkpoint
 from uad_lite.train.cache import FeatureCache
+from uad_lite.train.calibrate import load_head
 from uad_lite.train.trainer import cache_batch, phrasing_table
 
-cache, loaded = FeatureCache(sys.argv[1]), load_checkpoint(sys.argv[2])
-head = FiLMHead(loaded.config.head)
-head.load_state_dict(loaded.head_state)
-head.eval()
+cache, head = FeatureCache(sys.argv[1]), load_head(sys.argv[2])
 scenes, phrasings, stats, present, hit = cache.split("val"), phrasing_table(cache), [], [], []
 for i in range(0, len(scenes), 16):
     feats, owner, lang, targets = cache_batch(cache, scenes[i:i + 16], phrasings, None)

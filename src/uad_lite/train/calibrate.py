@@ -50,6 +50,14 @@ def peak_outcomes(head: FiLMHead, cache: FeatureCache, groups: tuple[str, ...] =
             "hit": np.concatenate(hits)}
 
 
+def load_head(checkpoint: str | Path) -> FiLMHead:
+    """The trained head of a checkpoint (a training file or a released head folder), in eval mode."""
+    loaded = load_checkpoint(checkpoint)
+    head = FiLMHead(loaded.config.head)
+    head.load_state_dict(loaded.head_state)
+    return head.eval()
+
+
 def fit(logits: np.ndarray, outcomes: np.ndarray) -> Calibration:
     """``sigmoid(scale * logit + bias)`` fitted to the outcomes by (nearly unregularised) logistic regression."""
     from sklearn.linear_model import LogisticRegression
@@ -85,18 +93,14 @@ def calibrate_checkpoint(checkpoint: str | Path, cache: FeatureCache, groups: tu
     from ..atomic import write_atomic
 
     checkpoint = Path(checkpoint)
-    loaded = load_checkpoint(checkpoint)
-    head = FiLMHead(loaded.config.head)
-    head.load_state_dict(loaded.head_state)
-    outcomes = peak_outcomes(head, cache, groups)
+    outcomes = peak_outcomes(load_head(checkpoint), cache, groups)
     calibration = fit(outcomes["logit"], outcomes["hit"] & outcomes["present"])
     record = {"groups": list(groups), **calibration_record(outcomes, calibration)}
-    if checkpoint.is_dir():  # a released head folder: its config.json, written as save_head_folder writes it
-        doc = json.loads((checkpoint / "config.json").read_text())
-        doc["meta"] = {**doc.get("meta", {}), "calibration": calibration.to_dict(), "calibration_fit": record}
+    released = checkpoint.is_dir()  # a head folder's config.json, written as save_head_folder writes it
+    doc = json.loads((checkpoint / "config.json").read_text()) if released else load_state(checkpoint)
+    doc["meta"] = {**doc.get("meta", {}), "calibration": calibration.to_dict(), "calibration_fit": record}
+    if released:
         write_atomic(checkpoint / "config.json", json.dumps(doc, indent=2) + "\n")
     else:
-        doc = load_state(checkpoint)
-        doc["meta"] = {**doc.get("meta", {}), "calibration": calibration.to_dict(), "calibration_fit": record}
         save_state(checkpoint, doc)
     return record
