@@ -22,7 +22,7 @@ from uad_lite.train.cache import FeatureCache
 from uad_lite.train.calibrate import calibrate_checkpoint, load_head, peak_outcomes
 from uad_lite.train.data import SplitConfig, hold_out_phrasings
 from uad_lite.train.recipe import run
-from uad_lite.train.trainer import load_config, phrasing_table
+from uad_lite.train.trainer import cache_batch, load_config, phrasing_table, same_part_negatives
 
 TINY_MODEL = ModelConfig(head=HeadConfig(in_channels=DIM, lang_dim=LANG, filters=(16, 8, 1)),
                          preprocess=Preprocess(max_side=112))
@@ -81,6 +81,32 @@ def test_room_training_end_to_end(rooms, tmp_path, preset):
             assert r["instruction"] in held
         else:
             assert r["instruction"] not in held
+
+
+def test_hard_negatives_ask_for_a_part_in_view_on_an_absent_category(rooms, tmp_path):
+    config = replace(load_config(None, "rooms"), epochs=1, batch_size=4, model=TINY_MODEL)
+    run(rooms.folder, tmp_path / "ck.pt", config, backbone=tiny_backbone(), text_encoder=tiny_text_encoder(tmp_path / "t"),
+        log=lambda *_: None)
+    cache = FeatureCache(tmp_path / "ck.pt.features")
+    assert config.hard_negatives > 0 and len(cache.task_keys) == len(cache.tasks)
+    candidates = same_part_negatives(cache)
+    same_part = 0
+    for i, scene in enumerate(cache.scenes):
+        in_view = {cache.task_keys[t] for t in cache.slots[i] if t >= 0 and cache.task_keys[t][0] in scene["shown"]}
+        assert scene["shown"] and len(candidates[i])
+        for t in candidates[i]:
+            category, part = cache.task_keys[t]
+            assert category not in scene["shown"], "never an object the view shows"
+            same_part += part in {p for _, p in in_view}
+    assert same_part > 0, "some views have a part in view on another category (a handle: mug, pan, cabinet)"
+    phrasings = phrasing_table(cache)
+    scenes = np.arange(4)
+    plain = cache_batch(cache, scenes, phrasings, np.random.default_rng(0))
+    feats, owner, lang, targets = cache_batch(cache, scenes, phrasings, np.random.default_rng(0), None, (candidates, 2))
+    added = len(owner) - len(plain[1])
+    assert added == sum(min(2, len(candidates[i])) for i in scenes)
+    assert len(lang) == len(targets) == len(owner) and (targets[-added:] == 0).all()
+    assert np.bincount(owner[-added:].numpy(), minlength=4).max() <= 2
 
 
 HELDOUT_SCRIPT = """

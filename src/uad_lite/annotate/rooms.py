@@ -398,11 +398,15 @@ class RoomRenderer:
         return RoomView(rgb, label, list(self.pieces), {"eye": eye.tolist(), "target": target.tolist(), "fovy": fovy})
 
 
+ANCHOR_SPAN = (0.08, 1.2)   # share of the image height an anchored object spans (log-uniform)
+
+
 def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """A viewpoint on the room: (eye, target, fovy). With `anchor`, aimed at that placed object from a
-    distance at which it spans a log-uniform 8-75 % of the image height (close-ups to across the room,
-    0.25-2.5 m); else at the middle of the objects from 0.8-2.2 m. The eye stays in the room and out of
-    the furniture and the support."""
+    distance at which it spans a log-uniform `ANCHOR_SPAN` of the image height (from across the room to
+    close-ups where a spoon fills the frame, as in photos of one object; 0.1-2.5 m), looking down more
+    steeply the closer it is; else at the middle of the objects from 0.8-2.2 m. The eye stays in the room
+    and out of the furniture and the support."""
     fovy = float(rng.uniform(45, 65))
     if anchor is not None:
         placed = room.placed[anchor]
@@ -413,12 +417,14 @@ def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = Non
         target = np.mean([p.position for p in room.placed], 0) if room.placed else np.array([0.5, 0, room.top])
     x0, x1, y0, y1 = room.area
     for _ in range(30):
+        steepest = 70.0
         if anchor is not None:
-            fraction = np.exp(rng.uniform(np.log(0.08), np.log(0.75)))
-            distance = float(np.clip(size / (fraction * 2 * np.tan(np.radians(fovy) / 2)), 0.25, 2.5))
+            fraction = np.exp(rng.uniform(*np.log(ANCHOR_SPAN)))
+            distance = float(np.clip(size / (fraction * 2 * np.tan(np.radians(fovy) / 2)), 0.1, 2.5))
+            steepest = 70.0 + 15.0 * min(1.0, fraction)     # close-ups look down on the object as photos do
         else:
             distance = float(rng.uniform(0.8, 2.2))
-        elevation = np.radians(rng.uniform(15, 70))
+        elevation = np.radians(rng.uniform(15, steepest))
         azimuth = np.radians(rng.uniform(-65, 65))     # from the open side of the room (+x)
         direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
                               np.sin(elevation)])

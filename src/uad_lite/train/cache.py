@@ -10,8 +10,9 @@ An epoch then reads features instead of running DINOv2. Layout of a cache folder
 ``tasks.json``      per task (what a slot's target shows), the indices of its phrasings in ``instructions.json``;
                     training picks one of them for each slot, so one target is seen under every wording
 ``embeddings.npy``  (instructions, D) float32 text embeddings
+``task_keys.json``  room caches: per task, its [category, part]
 ``scenes.jsonl``    per scene: the objects it shows (the first is the anchor) and its split (room caches: the
-                    room's group, ``train``, ``heldout`` or ``val``)
+                    room's group, ``train``, ``heldout`` or ``val``, and ``shown``, the categories in view)
 ``preview.png``     a contact sheet of the first scenes with their first target, to look at
 
 Building is resumable: scenes are written in order and ``meta.json``'s ``done`` is advanced (atomically)
@@ -33,7 +34,7 @@ from ..errors import ConfigError
 from .composite import Backgrounds, ObjectView, SceneComposer, photometric
 from .targets import area_pool, process_targets
 
-CACHE_VERSION = 2          # 2: slots index tasks, each with its phrasings
+CACHE_VERSION = 3          # 2: slots index tasks, each with its phrasings; 3: room caches keep task keys and shown categories
 
 
 @dataclass
@@ -92,6 +93,8 @@ class FeatureCache:
         self.embeddings = np.load(self.folder / "embeddings.npy")
         self.instructions = json.loads((self.folder / "instructions.json").read_text())
         self.tasks = json.loads((self.folder / "tasks.json").read_text())
+        keys = self.folder / "task_keys.json"
+        self.task_keys = [tuple(k) for k in json.loads(keys.read_text())] if keys.exists() else None
         self.scenes = [json.loads(line) for line in (self.folder / "scenes.jsonl").read_text().splitlines()]
 
     @property
@@ -108,7 +111,7 @@ class _CacheWriter:
 
     def __init__(self, folder: Path, n: int, grid: tuple[int, int], dim: int, config: CacheConfig, identity: dict,
                  instructions: list[str], tasks: list[list[int]], embed: Callable[[list[str]], np.ndarray],
-                 similarity: bool = False):
+                 similarity: bool = False, task_keys: list[tuple[str, str]] | None = None):
         self.folder, self.n, self.grid, self.config = folder, n, grid, config
         folder.mkdir(parents=True, exist_ok=True)
         self.identity = {**identity, "version": CACHE_VERSION, "config": asdict(config), "grid": list(grid),
@@ -125,6 +128,8 @@ class _CacheWriter:
                 np.save(f, np.asarray(embed(instructions), np.float32))
             write_json(folder / "instructions.json", instructions)
             write_json(folder / "tasks.json", tasks)
+            if task_keys is not None:
+                write_json(folder / "task_keys.json", [list(k) for k in task_keys])
             write_atomic(folder / "scenes.jsonl", "")
             write_json(meta_path, {**self.identity, "done": 0})
         mode = "r+" if self.done else "w+"
@@ -223,7 +228,7 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
     task_of = {k: j for j, k in enumerate(keys)}
     tasks = [[index[t] for t in rooms.tasks[c][p]] for c, p in keys]
     writer = _CacheWriter(Path(folder), len(rooms), grid, dim, config, {"fingerprint": fingerprint or {}},
-                          instructions, tasks, embed, similarity=True)
+                          instructions, tasks, embed, similarity=True, task_keys=keys)
     backgrounds = backgrounds or Backgrounds()
     min_pixels = rooms.meta["config"]["min_pixels"]
     bar = tqdm(total=len(rooms), initial=writer.done, desc="feature cache", unit="view", disable=not progress)
@@ -250,7 +255,7 @@ def build_room_cache(folder: str | os.PathLike, rooms, extract: Callable[[np.nda
         similarity = _similarity_targets(feats, processed, label, row, chosen, rooms, grid)
         objects = list(dict.fromkeys(o for o, _ in row["pieces"]))
         writer.put(i, feats, processed, [task_of[k] for k in chosen], {"objects": objects, "split": row["group"],
-                                                                         "view": row["rgb"]},
+                                                                         "view": row["rgb"], "shown": sorted(shown)},
                    (rgb, maps[0], rooms.tasks[chosen[0][0]][chosen[0][1]][0]) if present else None, similarity)
         bar.update(1)
     bar.close()

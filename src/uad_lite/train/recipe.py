@@ -20,7 +20,7 @@ import torch
 
 from ..annotate.dataset import AnnotationDataset
 from ..errors import ConfigError
-from .cache import FeatureCache, build_cache, build_room_cache
+from .cache import CACHE_VERSION, FeatureCache, build_cache, build_room_cache
 from .data import Splits, hold_out_phrasings, make_splits, training_views, write_heldout, write_room_heldout
 from .trainer import TrainConfig, init_distributed, train
 
@@ -90,7 +90,8 @@ def room_cache(rooms, config: TrainConfig, folder: Path, backbone=None, text_enc
                    "data": str(rooms.folder.resolve()), "views": len(rooms)}
     if (folder / "meta.json").exists():
         done = FeatureCache(folder)
-        if done.complete and done.meta.get("fingerprint") == json.loads(json.dumps(fingerprint)):
+        if done.complete and done.meta.get("fingerprint") == json.loads(json.dumps(fingerprint)) \
+                and done.meta.get("version") == CACHE_VERSION:
             return done
     extract, embed, dim = feature_extractors(config, backbone, text_encoder)
     grid = config.model.preprocess.grid(*rooms.meta["config"]["size"])

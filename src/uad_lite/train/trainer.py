@@ -36,6 +36,7 @@ class TrainConfig:
     train_groups: tuple[str, ...] = ("train",)   # scene splits trained on (room caches: add "heldout")
     targets: str = "mask"         # room caches: "mask" (the part's pixels) or "similarity" (the paper's maps)
     localization: float = 0.0     # weight of the spatial cross-entropy term of the loss (see _step_loss)
+    hard_negatives: int = 0       # room caches: absent-object slots added per scene each batch (see same_part_negatives)
     model: ModelConfig = field(default_factory=ModelConfig)
     cache: CacheConfig = field(default_factory=CacheConfig)
     splits: SplitConfig = field(default_factory=SplitConfig)
@@ -59,7 +60,7 @@ class TrainConfig:
             raise ConfigError(f"bad training config: {e}") from None
 
 
-ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0,
+ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0, hard_negatives=3,
              model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1), normalize="patch")),
              cache=CacheConfig(slots=10, negatives=2))
 
@@ -153,21 +154,50 @@ def _targets(cache: FeatureCache, kind: str) -> np.ndarray:
     return cache.targets if kind == "mask" else cache.similarity
 
 
+def same_part_negatives(cache: FeatureCache) -> list[np.ndarray]:
+    """Per scene, the tasks to ask as absent objects: a part that an object in view has, on a category the view
+    does not show (a drawer's knob is not the pot's knob, the spoon's handle is not the mug's), or, where no
+    such task exists, any task of a category not in view. Needs a room cache (task keys, shown categories)."""
+    if cache.task_keys is None or any("shown" not in s for s in cache.scenes):
+        raise ConfigError(f"{cache.folder} keeps no task keys or shown categories (a room cache built before "
+                          "version 3, or an annotation cache): rebuild it, or set hard_negatives to 0")
+    categories = np.array([c for c, _ in cache.task_keys])
+    parts = np.array([p for _, p in cache.task_keys])
+    out = []
+    for i, scene in enumerate(cache.scenes):
+        absent = ~np.isin(categories, scene["shown"])
+        in_view = [t for t in cache.slots[i] if t >= 0 and not absent[t]]
+        same = absent & np.isin(parts, parts[in_view])
+        out.append(np.flatnonzero(same if same.any() else absent))
+    return out
+
+
 def cache_batch(cache: FeatureCache, scenes: np.ndarray, phrasings: list[np.ndarray],
-                rng: np.random.Generator | None, targets: np.ndarray | None = None):
+                rng: np.random.Generator | None, targets: np.ndarray | None = None,
+                negatives: tuple[list[np.ndarray], int] | None = None):
     """Features, slot owners, one phrasing's embedding per slot (random with `rng`, else the first) and targets
-    (from `targets`, the cache's mask targets by default)."""
+    (from `targets`, the cache's mask targets by default). `negatives` (per-scene candidate tasks, how many)
+    adds that many absent-object slots per scene, drawn with `rng`, with all-zero targets."""
     order = np.sort(scenes)
     feats = torch.from_numpy(np.asarray(cache.features[order], np.float32))
     slots = cache.slots[order]
     b, s = np.nonzero(slots >= 0)
-    options = [phrasings[t] for t in slots[b, s]]
-    usable = np.array([len(o) > 0 for o in options], bool)
-    b, s = b[usable], s[usable]
-    picks = [o[rng.integers(len(o))] if rng is not None else o[0] for o in options if len(o)]
-    lang = torch.from_numpy(cache.embeddings[np.asarray(picks, np.int64)])
+    tasks = slots[b, s]
+    usable = np.array([len(phrasings[t]) > 0 for t in tasks], bool)
+    b, s, tasks = b[usable], s[usable], tasks[usable]
     source = cache.targets if targets is None else targets
-    return feats, torch.from_numpy(b), lang, torch.from_numpy(np.asarray(source[order][b, s], np.float32))
+    maps = np.asarray(source[order][b, s], np.float32)
+    if negatives is not None and rng is not None:
+        candidates, count = negatives
+        extra = [(j, t) for j, i in enumerate(order)
+                 for t in rng.permutation([t for t in candidates[i] if len(phrasings[t])])[:count]]
+        if extra:
+            b = np.concatenate([b, [j for j, _ in extra]])
+            tasks = np.concatenate([tasks, [t for _, t in extra]]).astype(np.int64)
+            maps = np.concatenate([maps, np.zeros((len(extra), *maps.shape[1:]), np.float32)])
+    picks = [phrasings[t][rng.integers(len(phrasings[t]))] if rng is not None else phrasings[t][0] for t in tasks]
+    lang = torch.from_numpy(cache.embeddings[np.asarray(picks, np.int64)])
+    return feats, torch.from_numpy(np.asarray(b, np.int64)), lang, torch.from_numpy(maps)
 
 
 class _DDPHead(torch.nn.Module):
@@ -236,6 +266,7 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
     train_idx, val_idx = cache.split(*config.train_groups), cache.split("val")
     phrasings = phrasing_table(cache, exclude)
     targets = _targets(cache, config.targets)
+    negatives = (same_part_negatives(cache), config.hard_negatives) if config.hard_negatives else None
     if len(train_idx) == 0:
         raise ConfigError("the feature cache has no training scenes")
     per_rank = math.ceil(len(train_idx) / config.batch_size / ddp.world)
@@ -250,7 +281,7 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
                    disable=not (progress and ddp.main), leave=False)
         for k, scenes in enumerate(bar):
             rng = np.random.default_rng([config.seed, epoch, k, ddp.rank])
-            batch = cache_batch(cache, scenes, phrasings, rng, targets)
+            batch = cache_batch(cache, scenes, phrasings, rng, targets, negatives)
             loss = _step_loss(model, batch, config.localization)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
