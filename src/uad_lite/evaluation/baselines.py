@@ -10,6 +10,8 @@ in [0, 1] at the scene's size.
   (whose backbone is the bundle's DINOv2), with its own preprocessing.
 - ``empty-instruction``: the trained head given the embedding of the empty string, which shows what the
   head predicts from the image alone.
+- ``bundle:PATH``: another bundle's model, to compare two heads item by item (paired intervals); it shares
+  the model's backbone features when both bundles run the same backbone file with the same preprocessing.
 """
 
 from __future__ import annotations
@@ -73,6 +75,42 @@ class EmptyInstruction:
 
     def predict(self, scene: Scene, text: str) -> np.ndarray:
         return self.model.maps_from_embeddings(scene.features, self.embedding)[0]
+
+
+class BundleMethod:
+    """Another bundle's model queried with the item's text (``bundle:PATH``)."""
+
+    prefix = "bundle:"
+
+    def __init__(self, spec: str, num_threads: int | None = None):
+        from ..runtime import load
+
+        path = spec[len(self.prefix):]
+        self.name = f"{self.prefix}{Path(path).name}"
+        self.model = load(path, num_threads=num_threads)
+
+    def predict(self, scene: Scene, text: str) -> np.ndarray:
+        return self.model.maps(self._features(scene), [text])[0]
+
+    def _features(self, scene: Scene) -> ImageFeatures:
+        if scene.model is not None and _same_backbone(scene.model, self.model):
+            return scene.features
+        key = f"{self.name} features"
+        if key not in scene.cache:
+            scene.cache[key] = self.model.features(scene.rgb, preprocess=scene.preprocess)
+        return scene.cache[key]
+
+
+def _same_backbone(a: Model, b: Model) -> bool:
+    """Whether two models compute the same image features (same backbone file and position table, run
+    at the same precision with the same preprocessing)."""
+    def identity(m: Model):
+        manifest = m.bundle.manifest
+        backbone = manifest["backbone"]
+        files = (backbone["int8_file" if m.precision == "int8" else "file"], backbone["pos_embed"])
+        return [manifest["files"][f]["sha256"] for f in files], m.preprocess
+
+    return identity(a) == identity(b)
 
 
 class Uniform:
@@ -158,13 +196,13 @@ def build_methods(model: Model | None, baselines: list[str] | None = None,
     """
     if baselines is None:
         baselines = [b for b in BASELINES if model is not None or b != "empty-instruction"]
-    unknown = [b for b in baselines if b not in BASELINES]
+    unknown = [b for b in baselines if b not in BASELINES and not b.startswith(BundleMethod.prefix)]
     if unknown:
-        raise ConfigError(f"unknown baseline {unknown[0]!r} (choose from {', '.join(BASELINES)})")
+        raise ConfigError(f"unknown baseline {unknown[0]!r} (choose from {', '.join(BASELINES)}, or bundle:PATH)")
     if model is None and "empty-instruction" in baselines:
         raise ConfigError("the empty-instruction baseline needs a model (drop --model none)")
     makers = {"uniform": Uniform, "gaussian": CentredGaussian,
               "saliency": lambda: ImgFocusSaliency(num_threads=num_threads),
               "empty-instruction": lambda: EmptyInstruction(model)}
     methods = [ModelMethod(model)] if model is not None else []
-    return methods + [makers[b]() for b in dict.fromkeys(baselines)]
+    return methods + [makers[b]() if b in makers else BundleMethod(b, num_threads) for b in dict.fromkeys(baselines)]

@@ -29,8 +29,8 @@ def add_parser(sub) -> None:
                    help="bundle folder (default: the default bundle); 'none' runs the baselines alone "
                         "(--model is the earlier name)")
     p.add_argument("--baseline", action="append", metavar="NAME",
-                   help=f"a baseline to run beside the model, repeatable: {', '.join(BASELINES)}, or none "
-                        "(default: every one that applies)")
+                   help=f"a baseline to run beside the model, repeatable: {', '.join(BASELINES)}, bundle:PATH "
+                        "(another bundle, e.g. the previous model), or none (default: every one that applies)")
     p.add_argument("--text-field", action="append", metavar="FIELD",
                    help="mask datasets: the row field holding the text, e.g. question (default: instruction); "
                         "repeatable")
