@@ -14,11 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .categories import CATEGORIES, Category, Components
+from . import categories, household
+from .categories import Category, Components
 from .materials import Material
 from .shapes import Shape
 
 __all__ = ["CATEGORIES", "Category", "ProceduralObject", "generate"]
+
+CATEGORIES: dict[str, Category] = {**categories.CATEGORIES, **household.CATEGORIES}
 
 
 @dataclass
