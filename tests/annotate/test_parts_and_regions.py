@@ -10,7 +10,7 @@ from uad_lite.annotate.scene import load_scene
 from uad_lite.annotate.vlm import RegionRequest
 from uad_lite.errors import ConfigError, ProviderError
 from uad_lite.plugins.clusterers import KMeansClusterer, MeanShiftClusterer
-from uad_lite.plugins.parts import PartsProvider, task_for
+from uad_lite.plugins.parts import PartsProvider, phrasings, task_for
 from uad_lite.runtime import upsample_bilinear
 
 
@@ -47,10 +47,11 @@ def test_parts_provider_maps_each_part_to_its_best_overlapping_region():
     request = RegionRequest(asset, "kettle", img, img, list(COLOUR_NAMES[:4]), parts, point_parts, regions)
     provider = PartsProvider(min_points=5)
     answer = provider.propose(request)
-    assert answer == {"handle of the kettle -- region to grasp and lift": "Yellow",
+    assert answer == {"the kettle -- object to boil water": "Red",                 # the body: what the kettle is for
+                      "handle of the kettle -- region to grasp and lift": "Yellow",
                       "lid of the kettle -- region to grasp and lift off": "Blue"}    # IoU 6/8 beats 2/18
     assert provider.target_part("lid of the kettle -- region to grasp and lift off", request) == "lid"
-    assert provider.skip_reason(asset, []) and provider.skip_reason(asset, ["body", "base"])
+    assert provider.skip_reason(asset, []) and provider.skip_reason(asset, ["base", "cord"])
     assert provider.skip_reason(asset, parts) is None
     with pytest.raises(ProviderError):
         PartsProvider(min_points=100).propose(request)
@@ -59,7 +60,11 @@ def test_parts_provider_maps_each_part_to_its_best_overlapping_region():
 def test_task_templates_fit_the_category():
     assert task_for("handle", "microwave") == "handle of the microwave -- region to grasp and pull open"
     assert task_for("handle", "coffee mug") == "handle of the coffee mug -- region to grasp and lift"
-    assert task_for("body", "mug") is None
+    assert task_for("body", "mug") == "the mug -- object to drink hot coffee from"   # what the whole mug is for
+    assert task_for("rim", "mug") == "rim of the mug -- region to drink from"
+    assert task_for("button", "alarm clock").startswith("snooze button")             # the longest phrase wins
+    assert task_for("face", "alarm clock") == "face of the alarm clock -- region to read the time"
+    assert "What can I use to sweep the floor?" in phrasings("handle", "broom")
     assert task_for("door", "door with lock") == "panel of the door with lock -- region to push open"
 
 

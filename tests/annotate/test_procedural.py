@@ -8,7 +8,7 @@ import trimesh
 from uad_lite.annotate.registry import registry
 from uad_lite.annotate.rooms import load_pieces
 from uad_lite.annotate.scene import load_scene
-from uad_lite.plugins.parts import phrasings
+from uad_lite.plugins.parts import function_of, phrasings
 from uad_lite.plugins.procedural import CATEGORIES, generate
 from uad_lite.plugins.procedural.shapes import box, lathe, tube
 
@@ -24,8 +24,34 @@ def test_every_category_builds_labelled_closed_parts(category):
         for shape, _ in obj.components:   # every component is a closed surface
             mesh = trimesh.Trimesh(shape.vertices, shape.faces, process=True)
             assert mesh.is_watertight, f"{category} seed {seed}: a component is open"
-    tasks = [p for p in CATEGORIES[category].parts if phrasings(p, category)]
-    assert tasks or CATEGORIES[category].parts == ("body",), f"{category} has no part with a task"
+        assert sum(len(shape.faces) for shape, _ in obj.components) < 4000, "light enough to render by the thousand"
+    declared = CATEGORIES[category].parts
+    has_task = [bool(phrasings(p, category)) for p in declared]
+    assert has_task == sorted(has_task, reverse=True), f"{category}: the parts with a task come first"
+    function = function_of(category)
+    assert function and function.part in declared and phrasings(function.part, category), f"{category}: what is it for?"
+
+
+def test_the_factory_covers_homes_and_offices():
+    assert len(CATEGORIES) >= 120
+    asked = {"computer mouse", "keyboard", "remote control", "game controller", "headphones", "book", "notebook", "pen",
+             "towel", "sponge", "toothpaste", "soap bar", "apple", "toy", "ball", "toy block", "lamp", "window", "plate",
+             "can", "box", "broom", "chair", "door", "scissors", "lemon", "soda can", "milk carton"}
+    assert asked <= set(CATEGORIES)
+
+
+def test_every_category_is_asked_about_by_what_it_is_for():
+    shared: dict[str, set[str]] = {}
+    for category, spec in CATEGORIES.items():
+        texts = [t for p in spec.parts for t in phrasings(p, category)]
+        assert texts and not any("{" in t or "}" in t for t in texts), category
+        function = phrasings(function_of(category).part, category)
+        assert f"the {category}" in function, "the name alone"
+        questions = [t for t in function if t.endswith("?") and f"the {category}" not in t]
+        assert questions and any(t.startswith(("What can", "Which object", "What do you need")) for t in questions), category
+        for t in questions:
+            shared.setdefault(t, set()).add(category)
+    assert not {t: c for t, c in shared.items() if len(c) > 1}, "a question without the name points at one category only"
 
 
 def test_objects_are_seeded_and_varied():

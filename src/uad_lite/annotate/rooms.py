@@ -25,13 +25,16 @@ from .assets import Asset, packaged_textures, part_of
 from .scene import mesh_nodes
 
 # Where each category stands: big furniture on the floor against the back wall, appliances and the
-# faucet on counters, everything else on any support.
+# faucet on counters, everything else on any support; of the furniture, cabinets and drawers also stand
+# under a counter top.
 PLACEMENT = {
-    "cabinet": "wall", "drawer": "wall", "fridge": "wall",
+    "cabinet": "wall", "drawer": "wall", "fridge": "wall", "chair": "wall", "stool": "wall", "table": "wall",
+    "shelf": "wall", "door": "wall", "window": "wall",
     "microwave": "counter", "faucet": "counter", "sink": "counter",
 }
+UNDER_COUNTER = ("cabinet", "drawer")
 SUPPORTS = ("table", "counter", "shelf", "floor")
-FLOOR_ONLY = ("bucket", "potted plant", "box")
+FLOOR_ONLY = ("bucket", "potted plant", "box", "trash can", "laundry basket", "broom", "mop")
 
 
 @dataclass
@@ -207,7 +210,7 @@ def _row_under_counter(furniture: list[RoomObject], room: Room, rng) -> list[Pla
     """Cabinets and drawers side by side under the counter top, fronts facing the room."""
     placed, y = [], room.area[2]
     for obj in furniture:
-        if obj.category == "fridge":
+        if obj.category not in UNDER_COUNTER:
             continue
         lo, hi = obj.extent()
         if hi[2] - lo[2] > room.top - 0.04 or y + (hi[1] - lo[1]) > room.area[3]:
