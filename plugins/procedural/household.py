@@ -67,7 +67,7 @@ def computer_mouse(rng, textures) -> Components:
     shell = material(rng, ("black", "grey", "white", "dark metal", "blue", "red"), finish="satin")
     top = lambda x, y: h * np.sqrt(max(0.0, 1 - (x / half_l) ** 2 - (y / half_w) ** 2))
     bx = half_l * 0.45
-    buttons = merge(*[box((half_l * 0.6, half_w * 0.75, 0.004), "button", centre=(bx, s * half_w * 0.42, top(bx, half_w * 0.42)))
+    buttons = merge(*[box((half_l * 0.5, half_w * 0.45, 0.004), "button", centre=(bx, s * half_w * 0.27, top(bx, half_w * 0.5)))
                       for s in (-1, 1)])
     wheel = disc_along_y(0.0075, 0.005, "wheel", (bx * 0.9, 0, top(bx * 0.9, 0) + 0.001), sections=14)
     return [(dome(half_l, half_w, h, "body"), shell), (buttons, shell if rng.random() < 0.6 else material(rng, ("black", "grey"))),
