@@ -96,6 +96,8 @@ def _add_policy_parsers(rsub, common) -> None:
     sh.add_argument("--records", type=Path, nargs="*", default=[],
                     help="evaluation records (`robot eval --record` files) whose success rates its JSON keeps")
     sh.add_argument("--out", type=Path, help="folder of the shipped policies (default: the package's robot/policies)")
+    sh.add_argument("--head", type=Path, help="the head folder the policy's bundle was built from, pinned beside the "
+                                              "policies (default: the package's default head)")
     sh.set_defaults(func=_ship)
 
     s = rsub.add_parser("study", help="train every policy and evaluate it in every setting; table and bar chart")
@@ -164,7 +166,7 @@ def _ship(args) -> int:
     from .policy.shipped import ship_policy
 
     result = ship_policy(args.checkpoint or default_checkpoint(args.task, args.obs), args.note, args.records,
-                         root=args.out)
+                         root=args.out, head=args.head)
     print(f"{result['task']}-{result['obs']}: {result['bytes'] / 1e6:.1f} MB at {result['path']}")
     return 0
 

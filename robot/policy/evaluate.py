@@ -19,7 +19,7 @@ import numpy as np
 from ... import errors
 from ...atomic import write_json
 from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask, observation_kind
-from .shipped import policy_checkpoint
+from .shipped import pinned_bundle, policy_checkpoint
 from .train import check_observation_version, load_checkpoint
 
 
@@ -50,7 +50,11 @@ class PolicyAgent:
             import uad_lite
 
             uad_model = uad_lite.load(bundle, num_threads=threads)
-            if bundle_fingerprint(uad_model.bundle, self.kind.backbone_only) != state["bundle"]["fingerprint"]:
+            wanted = state["bundle"]["fingerprint"]
+            if bundle_fingerprint(uad_model.bundle, self.kind.backbone_only) != wanted and bundle is None \
+                    and not self.kind.backbone_only and (pinned := pinned_bundle(wanted)) is not None:
+                uad_model = uad_lite.load(pinned, num_threads=threads)  # the default head moved on: the pinned one
+            if bundle_fingerprint(uad_model.bundle, self.kind.backbone_only) != wanted:
                 raise errors.ConfigError(
                     f"{self.path} was trained on the maps of bundle {state['bundle']['name']} at "
                     f"{state['bundle']['path']} (fingerprint {state['bundle']['fingerprint']}), not on "

@@ -6,13 +6,18 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from test_builder import tiny, tiny_installed  # noqa: E402,F401  (tiny weight packages, shared fixtures)
 from test_policy_train import tiny_checkpoint, tiny_demos  # noqa: E402,F401  (shared fixtures)
 
+from uad_lite.bundle import Bundle  # noqa: E402
 from uad_lite.cli import main  # noqa: E402
+from uad_lite.errors import ConfigError  # noqa: E402
+from uad_lite.export import build_bundle  # noqa: E402
 from uad_lite.robot import TASKS  # noqa: E402
 from uad_lite.robot.policy import default_checkpoint, shipped  # noqa: E402
 from uad_lite.robot.policy.evaluate import evaluate_policy  # noqa: E402
 from uad_lite.robot.policy.model import KeyframePolicy, PolicyConfig  # noqa: E402
+from uad_lite.robot.policy.observations import bundle_fingerprint  # noqa: E402
 from uad_lite.robot.policy.train import check_observation_version, load_checkpoint  # noqa: E402
 
 
@@ -71,3 +76,20 @@ def test_the_shipped_policies_are_a_few_megabytes():
     files = [p for p in shipped.SHIPPED_DIR.rglob("*") if p.is_file()]
     assert {p.suffix for p in files} <= {".safetensors", ".json"}
     assert sum(p.stat().st_size for p in files) < 10e6
+
+
+def test_the_head_behind_a_shipped_policys_maps_is_pinned_and_rebuilt(tiny_installed, tmp_path, monkeypatch):  # noqa: F811
+    monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
+    head, root = tiny_installed / "head", tmp_path / "shipped"
+    fingerprint = bundle_fingerprint(build_bundle(head, tmp_path / "trained-on"))  # the bundle a policy trained on
+    assert shipped.pinned_bundle(fingerprint, root) is None, "nothing pinned yet"
+    with pytest.raises(ConfigError, match="not 000000000000"):
+        shipped.pin_head(head, "000000000000", root)  # a head that did not make that bundle is refused
+    assert not shipped.pinned_head("000000000000", root).exists()
+    pinned = shipped.pin_head(head, fingerprint, root)
+    assert pinned == root / "heads" / fingerprint and sorted(p.name for p in pinned.iterdir()) == sorted(shipped.HEAD_FILES)
+    shutil.rmtree(tmp_path / "home")  # a fresh machine: the bundle is rebuilt from the pinned head
+    path = shipped.pinned_bundle(fingerprint, root)
+    assert bundle_fingerprint(Bundle.open(path)) == fingerprint
+    stamp = (path / "manifest.json").stat().st_mtime_ns
+    assert shipped.pinned_bundle(fingerprint, root) == path and (path / "manifest.json").stat().st_mtime_ns == stamp
