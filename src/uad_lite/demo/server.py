@@ -2,7 +2,7 @@
 
 Each image's features are kept (a bounded cache, least recently used out first), keyed by the sha256 of
 the uploaded bytes, so that a new instruction on an image runs only the text encoder and the head. The
-API is documented in docs/runtime.md ("The demo server").
+API is documented in docs/runtime.md ("The demo page and its JSON API").
 """
 
 from __future__ import annotations
