@@ -99,9 +99,11 @@ def write_tokenizer(path: Path) -> int:
     return len(vocab)
 
 
-def tiny_bundle(out: Path, name: str = "tiny", seed: int = 0, int8: bool = True) -> Bundle:
+def tiny_bundle(out: Path, name: str = "tiny", seed: int = 0, int8: bool = True,
+                head_seed: int | None = None) -> Bundle:
     """A bundle of random weights at `out`: a 2-block DINOv2 (32 channels), a small FiLM head and a 2-layer BERT
-    (24 dims), each graph written by export/graphs.py."""
+    (24 dims), each graph written by export/graphs.py; `head_seed` draws the head apart (the same backbone as
+    `seed`'s, another head)."""
     rng = np.random.default_rng(seed)
     head = HeadConfig(in_channels=DIM, lang_dim=LANG, filters=(16, 8, 1))
     with builder.bundle_folder(out, force=False) as tmp:
@@ -110,7 +112,8 @@ def tiny_bundle(out: Path, name: str = "tiny", seed: int = 0, int8: bool = True)
         np.save(tmp / "pos_embed.npy", backbone["embeddings.position_embeddings"])
         if int8:
             builder.quantize_backbone(tmp / "backbone.onnx", tmp / "backbone.int8.onnx")
-        stem, query = graphs.film_head_graphs(head_state(rng, head), head.to_dict())
+        head_rng = rng if head_seed is None else np.random.default_rng(head_seed)
+        stem, query = graphs.film_head_graphs(head_state(head_rng, head), head.to_dict())
         builder._save(stem, tmp / "head_stem.onnx")
         builder._save(query, tmp / "head_query.onnx")
         text, config = bert_state(rng, write_tokenizer(tmp / "tokenizer.json"))

@@ -87,14 +87,25 @@ def test_another_bundle_is_a_baseline_sharing_the_features_of_the_same_backbone(
 
     model = uad_lite.load(tiny_bundle.path, num_threads=1)
     other = make_bundle(tmp_path / "other", seed=1, int8=False)
-    same, different = (build_methods(model, [f"bundle:{p}"], num_threads=1)[1] for p in (tiny_bundle.path, other.path))
+    sibling = make_bundle(tmp_path / "sibling", seed=0, head_seed=7)  # the same backbone, another head
+    same, head, different = (build_methods(model, [f"bundle:{p}"], num_threads=1)[1]
+                             for p in (tiny_bundle.path, sibling.path, other.path))
     assert isinstance(same, BundleMethod) and same.name == f"bundle:{tiny_bundle.path.name}"
     s = Scene(scene(56, 48, (8, 6, 24, 18), 0), model, model.preprocess)
     text = "yellow box -- region to grasp"
     np.testing.assert_array_equal(same.predict(s, text), ModelMethod(model).predict(s, text))
-    assert not s.cache, "the same backbone: the scene's features, not a second pass"
+
+    calls = []
+    run_backbone = head.model.run_backbone
+    head.model.run_backbone = lambda pixels: calls.append(1) or run_backbone(pixels)
+    theirs = head.predict(s, text)
+    assert not calls, "the same backbone: the scene's backbone output, not a second pass"
+    expected = head.model.maps(head.model.features(s.rgb), [text])[0]
+    np.testing.assert_allclose(theirs, expected, atol=1e-6)
+    assert np.abs(expected - ModelMethod(model).predict(s, text)).max() > 1e-3, "the sibling's own head answers"
+
     theirs = different.predict(s, text)
-    assert theirs.shape == (48, 56) and list(s.cache) == ["bundle:other features"]
+    assert theirs.shape == (48, 56) and "bundle:other features" in s.cache
     np.testing.assert_allclose(theirs, different.model.maps(different.model.features(s.rgb), [text])[0], atol=1e-6)
     with pytest.raises(ConfigError, match="bundle:PATH"):
         build_methods(model, ["bundel:x"])

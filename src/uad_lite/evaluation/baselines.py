@@ -93,11 +93,14 @@ class BundleMethod:
         return self.model.maps(self._features(scene), [text])[0]
 
     def _features(self, scene: Scene) -> ImageFeatures:
-        if scene.model is not None and _same_backbone(scene.model, self.model):
-            return scene.features
+        """This bundle's features of the scene: its own head's stem on the shared backbone output when the
+        backbones match, else its own backbone pass (once per scene)."""
         key = f"{self.name} features"
         if key not in scene.cache:
-            scene.cache[key] = self.model.features(scene.rgb, preprocess=scene.preprocess)
+            if scene.model is not None and _same_backbone(scene.model, self.model):
+                scene.cache[key] = self.model.features_of(scene.rgb, scene.features.features)
+            else:
+                scene.cache[key] = self.model.features(scene.rgb, preprocess=scene.preprocess)
         return scene.cache[key]
 
 
