@@ -35,11 +35,12 @@ def test_annotate_and_show(mesh_folder, tmp_path, tiny_torch_bundle, capsys):
     out = tmp_path / "data"
     assert main(annotate_args(mesh_folder, out, tiny_torch_bundle) + ["--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["done"] == 1 and summary["instructions"] == 1 and summary["views"] == 3
+    assert summary["done"] == 1 and summary["instructions"] == 2 and summary["views"] == 3
     assert main(annotate_args(mesh_folder, out, tiny_torch_bundle)) == 0          # rerun: nothing to do
     assert "0 done, 0 failed, 1 already finished" in capsys.readouterr().out
     ds = AnnotationDataset(out)
-    assert ds.instructions() == ["handle of the mug -- region to grasp and lift"]
+    assert sorted(ds.instructions()) == ["handle of the mug -- region to grasp and lift",   # its part, its use
+                                         "the mug -- object to drink hot coffee from"]
     assert main(["annotate", "show", str(out), "folder/mug/m1"]) == 0
     sheet = Image.open(out / "sheets" / "folder__mug__m1.png")
     assert sheet.width == 3 * 160 and sheet.height > 3 * 160      # views, regions, one map row

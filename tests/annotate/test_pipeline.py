@@ -14,7 +14,11 @@ from uad_lite.annotate.pipeline import AnnotateConfig, annotate_object, run
 from uad_lite.errors import ConfigError
 from wire import ScriptedServer
 
-GOOD = 'ANSWER: {"handle of the mug -- region to grasp and lift": "Red"}'
+HANDLE = "handle of the mug -- region to grasp and lift"
+GOOD = 'ANSWER: {"%s": "Red"}' % HANDLE
+# what the offline `parts` provider asks of the test mug: its use (on the body) and its handle
+MUG_TASKS = {"the mug -- object to drink hot coffee from": "body", HANDLE: "handle"}
+ROWS = 4 * len(MUG_TASKS)                                 # the mug's manifest rows: 4 views x its tasks
 
 
 def openai_config(config, base_url, tmp_path, **options):
@@ -27,17 +31,17 @@ def openai_config(config, base_url, tmp_path, **options):
 def test_one_object_end_to_end(mug_asset, small_config, tmp_path):
     result = annotate_object(mug_asset, small_config, tmp_path)
     assert result.status == "done", result.reason
-    assert result.instructions == 1 and result.views == 4
+    assert result.instructions == len(MUG_TASKS) and result.views == 4
     meta = json.loads((tmp_path / "objects" / "test__mug" / "meta.json").read_text())
     assert meta["named_parts"] == ["body", "handle"] and meta["licence"] == "CC0-1.0"
-    (ins,) = meta["instructions"]
-    assert ins["text"] == "handle of the mug -- region to grasp and lift" and ins["part"] == "handle"
-    assert ins["region_parts"]["handle"] > 0.5            # the chosen region is mostly the handle
+    assert {i["text"]: i["part"] for i in meta["instructions"]} == MUG_TASKS
+    for ins in meta["instructions"]:                      # each chosen region is mostly its part
+        assert ins["region_parts"][ins["part"]] > 0.5
 
     ds = AnnotationDataset(tmp_path)
-    assert len(ds) == 4 and ds.objects() == ["test/mug"] and ds.categories() == ["mug"]
+    assert len(ds) == 4 * len(MUG_TASKS) and ds.objects() == ["test/mug"] and ds.categories() == ["mug"]
     handle_seen = 0
-    for item in ds:
+    for item in (item for item in ds if item.instruction == HANDLE):
         rgb, mask, amap, depth = item.rgb(), item.mask(), item.affordance(), item.depth()
         assert rgb.shape == (64, 64, 3) and amap.dtype == np.float32
         assert 0 <= amap.min() and amap.max() <= 1 and not amap[~mask].any()
@@ -68,7 +72,7 @@ def test_run_resumes_and_records_failures(mug_asset, small_config, tmp_path):
     failure = json.loads((out / "failed" / "test__broken.json").read_text())
     assert "does not exist" in failure["reason"] and failure["stage"] == "load"
     rows = (out / MANIFEST).read_text().splitlines()
-    assert len(rows) == 4 and json.loads(rows[0])["licence"] == "CC0-1.0"
+    assert len(rows) == ROWS and json.loads(rows[0])["licence"] == "CC0-1.0"
     meta = out / "objects" / "test__mug" / "meta.json"
     stamp = meta.stat().st_mtime_ns
 
@@ -80,7 +84,7 @@ def test_run_resumes_and_records_failures(mug_asset, small_config, tmp_path):
     assert (again.done, again.failed, again.skipped) == (0, 0, 2)
     assert meta.stat().st_mtime_ns == stamp
     assert not (out / ".partial").exists()
-    assert len((out / MANIFEST).read_text().splitlines()) == 4
+    assert len((out / MANIFEST).read_text().splitlines()) == ROWS
 
     retried = run([mug_asset, broken], small_config, out, jobs=1, retry_failed=True, progress=False)
     assert (retried.done, retried.failed, retried.skipped) == (0, 1, 1)
@@ -145,7 +149,7 @@ def test_a_finished_object_whose_meta_is_damaged_is_done_again(mug_asset, small_
     again = run([mug_asset], small_config, tmp_path, jobs=1, progress=False)
     assert (again.done, again.skipped) == (1, 0)
     assert read_meta(meta.parent)["id"] == "test/mug"
-    assert len((tmp_path / MANIFEST).read_text().splitlines()) == 4 and len(AnnotationDataset(tmp_path)) == 4
+    assert len((tmp_path / MANIFEST).read_text().splitlines()) == ROWS and len(AnnotationDataset(tmp_path)) == ROWS
 
 
 def test_retry_failed_asks_the_vlm_again(mug_asset, small_config, tmp_path):
@@ -159,7 +163,7 @@ def test_retry_failed_asks_the_vlm_again(mug_asset, small_config, tmp_path):
         assert retried.done == 1 and len(server.requests) == 2      # asked, not served the cached refusal
     meta = read_meta(tmp_path / "out" / "objects" / "test__mug")
     assert meta["vlm"]["usage"] == {"asks": 1, "cached": 0} and not list((tmp_path / "out" / "failed").glob("*.json"))
-    assert [i["text"] for i in meta["instructions"]] == ["handle of the mug -- region to grasp and lift"]
+    assert [i["text"] for i in meta["instructions"]] == [HANDLE]
 
 
 def test_credentials_in_a_base_url_are_never_written(mug_asset, small_config, tmp_path, capsys):
