@@ -78,7 +78,7 @@ def test_default_bundle_finds_the_coffee(default_bundle):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 23 is open: the shipped head's handle peak misses the handle")
+@pytest.mark.xfail(strict=True, reason="issue 37: the shipped head's peak for the mug's handle misses the handle")
 def test_default_bundle_finds_the_handle(default_bundle):
     import uad_lite
     from uad_lite.assets import COFFEE
