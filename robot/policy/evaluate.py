@@ -3,7 +3,8 @@
 Each trial resets the environment with its seed (seeds `seed` .. `seed + trials - 1`, a stream per setting that
 is disjoint from the demonstrations') and runs the policy's keyframes until the task's success check passes
 or the task's keyframe budget is spent. With a `record` file, each finished trial is saved at once (atomic
-rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial. With `sheets`, each
+rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial; a record names its
+policy by the digest of its weights, not by a path, so it continues on any machine that has the same weights. With `sheets`, each
 trial also leaves a PNG of what the policy saw: one column per camera, per keyframe a row of camera images and
 (for the affordance and oracle observations) a row of that channel.
 """
@@ -20,7 +21,7 @@ from ... import errors
 from ...atomic import write_json
 from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask, observation_kind
 from .shipped import pinned_bundle, policy_checkpoint
-from .train import check_observation_version, load_checkpoint
+from .train import check_observation_version, load_checkpoint, weights_digest
 
 
 class PolicyAgent:
@@ -45,6 +46,9 @@ class PolicyAgent:
         self.policy.eval()
         self.summary = {"checkpoint": str(self.path), "trained_steps": state["step"],
                         "train_wall_s": round(state["wall_s"], 1)}
+        # What a trial record names the policy by: no machine paths, so records travel to another machine.
+        self.identity = {"policy": self.path.name, "policy_digest": weights_digest(state["model"]),
+                         "trained_steps": state["step"]}
         uad_model = None
         if self.kind.needs_model:
             import uad_lite
@@ -60,6 +64,7 @@ class PolicyAgent:
                     f"{state['bundle']['path']} (fingerprint {state['bundle']['fingerprint']}), not on "
                     f"{uad_model.bundle.path}: pass that bundle or retrain")
             self.summary["bundle"] = state["bundle"]
+            self.identity["bundle"] = {k: state["bundle"][k] for k in ("name", "fingerprint")}
         self.encoder = ObservationEncoder(self.kind, self.cameras, self.config.low, self.config.high, uad_model,
                                           robot_votes=self.config.robot_votes)
         self._torch = torch
@@ -142,11 +147,11 @@ def evaluate_policy(task: str, setting: str, kind: str, trials: int = 15, seed: 
     agent = PolicyAgent(checkpoint, bundle=bundle, threads=threads)
     if (agent.task, agent.kind) != (task, kind):
         raise errors.ConfigError(f"{checkpoint} is the {agent.task}-{agent.kind.name} policy, not {task}-{kind.name}")
-    key = {"task": task, "setting": setting, "obs": kind.name, **agent.summary}
+    key = {"task": task, "setting": setting, "obs": kind.name, **agent.identity}
     done: dict[int, dict] = {}
     if record is not None and Path(record).is_file():
         previous = json.loads(Path(record).read_text())
-        if {k: previous.get(k) for k in key} == key:  # same policy: keep its finished trials
+        if {k: previous.get(k) for k in key} == key:  # same weights: keep their finished trials
             done = {o["seed"]: o for o in previous["outcomes"]}
     env = make(task, setting, camera_size=agent.camera_size, part_masks=kind.needs_part_mask,
                robot_masks=needs_robot_mask(kind, agent.config.robot_votes))
@@ -172,5 +177,5 @@ def evaluate_policy(task: str, setting: str, kind: str, trials: int = 15, seed: 
         env.close()
         if bar is not None:
             bar.close()
-    return {**key, "trials": trials, "success_rate": sum(o["success"] for o in outcomes) / trials,
+    return {**key, **agent.summary, "trials": trials, "success_rate": sum(o["success"] for o in outcomes) / trials,
             "outcomes": outcomes}

@@ -8,7 +8,9 @@ chart (``chart.png``: average success per setting, one bar per observation). A c
 training run it has records of: one run moves a cell by far more than 15 trials' noise. ``results.json`` gives
 each cell's runs with their training seed, episode seeds and the two commands that redo them alone.
 
-One study at a time writes a results folder (a lock, released when its process ends however it ends); each stage's
+A training run whose trials are all recorded is skipped, checkpoint or not: the records folder alone carries a
+study to another machine (where an unfinished run is trained again and keeps its trials if its weights come
+out the same). One study at a time writes a results folder (a lock, released when its process ends however it ends); each stage's
 wall time is printed as it ends and kept in ``stages.json``. Run it in the background and run it again after a
 restart: it picks up where it stopped.
 """
@@ -62,7 +64,11 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
             config = replace(train_config or TrainConfig(), seed=train_seed)
             for task in tasks:
                 for kind in kinds:
-                    with stages.timed(f"train {task}-{kind}{seed_suffix(train_seed)}"):
+                    run = f"{task}-{kind}{seed_suffix(train_seed)}"
+                    if _run_recorded(out_dir, task, kind, train_seed, settings, trials, config.steps):
+                        print(f"[study] {run}: every setting's trials are recorded", file=sys.stderr, flush=True)
+                        continue  # on a fresh machine too: its checkpoint is not needed again
+                    with stages.timed(f"train {run}"):
                         train_policy(task, kind, bundle=bundle, config=config, progress=progress)
                     for setting in settings:
                         if setting in get_task(task).settings:
@@ -71,6 +77,22 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
                                                 progress=progress, train_seed=train_seed,
                                                 record=trial_record(out_dir, task, setting, kind, train_seed))
         return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
+
+
+def _run_recorded(out_dir: Path, task: str, kind: str, train_seed: int, settings, trials: int, steps: int) -> bool:
+    """Whether every setting of `task` has `trials` recorded trials of the training run (`kind`, `train_seed`)
+    trained for `steps` steps."""
+    from ..tasks import get_task
+
+    for setting in settings:
+        if setting in get_task(task).settings:
+            path = trial_record(out_dir, task, setting, kind, train_seed)
+            if not path.is_file():
+                return False
+            r = json.loads(path.read_text())
+            if r.get("trained_steps") != steps or len(r.get("outcomes", ())) < trials:
+                return False
+    return True
 
 
 @contextmanager
@@ -191,7 +213,7 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
     trainings = {}
     for runs in records.values():
         for r in runs:
-            path = Path(r["checkpoint"])
+            path = robot_home() / "policies" / r["policy"]
             if path.stem not in trainings and path.is_file():
                 s = summary(load_checkpoint(path), path)
                 trainings[path.stem] = {k: s[k] for k in ("complete", "step", "steps", "samples", "train_wall_s",

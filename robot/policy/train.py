@@ -96,6 +96,17 @@ def load_checkpoint(path: Path) -> dict:
     return state
 
 
+def weights_digest(model_state: dict) -> str:
+    """A digest of a policy's weights: what an evaluation record names its policy by, on any machine."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in sorted(model_state):
+        h.update(name.encode())
+        h.update(model_state[name].detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
 def check_observation_version(state: dict, path: Path) -> None:
     """Refuse a checkpoint trained on another version of its observation kind (`ObservationKind.version`)."""
     kind, trained = observation_kind(state["obs"]), state.get("obs_version", 1)

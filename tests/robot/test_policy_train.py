@@ -13,7 +13,7 @@ torch = pytest.importorskip("torch")
 from uad_lite import errors  # noqa: E402
 from uad_lite.robot.policy.data import load_demos  # noqa: E402
 from uad_lite.robot.policy.evaluate import PolicyAgent, evaluate_policy  # noqa: E402
-from uad_lite.robot.policy.study import trial_record, write_report  # noqa: E402
+from uad_lite.robot.policy.study import run_study, trial_record, write_report  # noqa: E402
 from uad_lite.robot.policy.train import TrainConfig, load_checkpoint, train_policy  # noqa: E402
 
 TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
@@ -238,6 +238,35 @@ def test_evaluation_records_every_trial_and_resumes(tiny_checkpoint, tmp_path, m
     assert json.loads((tmp_path / "study" / "results.json").read_text())["success"]["insert/pose/oracle"] == k / 2
 
 
+def test_study_records_travel_to_another_machine(tiny_checkpoint, tmp_path, monkeypatch):
+    """A trial record names its policy by its weights, not by a path: on a machine with an empty home, the
+    same weights elsewhere keep their trials, and a study whose records are complete trains nothing."""
+    study = tmp_path / "study"
+    record = trial_record(study, "insert", "pose", "oracle")
+    first = evaluate_policy("insert", "pose", "oracle", trials=2, checkpoint=tiny_checkpoint, record=record)
+    saved = json.loads(record.read_text())
+    assert str(tmp_path) not in record.read_text() and saved["policy"] == "insert-oracle.pt"
+    elsewhere = tmp_path / "other" / "insert-oracle.pt"
+    elsewhere.parent.mkdir()
+    shutil.copy(tiny_checkpoint, elsewhere)
+    again = evaluate_policy("insert", "pose", "oracle", trials=2, checkpoint=elsewhere, record=record)
+    assert again["outcomes"] == first["outcomes"] and again["checkpoint"] == str(elsewhere)  # nothing rerun
+
+    home = tmp_path / "fresh-home"
+    monkeypatch.setenv("UAD_LITE_HOME", str(home))
+    report = run_study(("insert",), ("oracle",), settings=("pose",), trials=2, out_dir=study, progress=False,
+                       train_config=TINY_TRAINING)
+    assert not (home / "robot").exists()  # no demonstrations recorded, no policy trained
+    k = sum(o["success"] for o in first["outcomes"])
+    assert report["success"]["insert/pose/oracle"] == k / 2
+    # A longer study is another run: the same records do not stand for it (it would train).
+    from uad_lite.robot.policy.study import _run_recorded
+
+    assert _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, TINY_TRAINING.steps)
+    assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, 1500)
+    assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 3, TINY_TRAINING.steps)
+
+
 def test_study_pools_the_trials_of_every_training_run(tiny_demos, tiny_checkpoint, tmp_path, monkeypatch):
     monkeypatch.setenv("UAD_LITE_HOME", str(tmp_path / "home"))
     study = tmp_path / "study"
@@ -257,7 +286,8 @@ def test_study_pools_the_trials_of_every_training_run(tiny_demos, tiny_checkpoin
     k = sum(o["success"] for r in runs for o in r["outcomes"])
     assert f"| insert | pose | {k / 4:.0%} ({k}/4) |" in report["table"]
     assert report["success"]["insert/pose/oracle"] == k / 4 and report["training_runs"]["insert/pose/oracle"] == 2
-    assert {"insert-oracle", "insert-oracle-seed1"} <= set(report["trainings"])
+    # Trainings are read from the home's policies (the first run's checkpoint lies elsewhere, the second's there).
+    assert set(report["trainings"]) == {"insert-oracle-seed1"} and report["trainings"]["insert-oracle-seed1"]["complete"]
 
 
 def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bundle, tmp_path, monkeypatch):
