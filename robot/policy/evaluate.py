@@ -4,9 +4,9 @@ Each trial resets the environment with its seed (seeds `seed` .. `seed + trials 
 is disjoint from the demonstrations') and runs the policy's keyframes until the task's success check passes
 or the task's keyframe budget is spent. With a `record` file, each finished trial is saved at once (atomic
 rewrite) and a rerun continues from there, so a killed evaluation loses no finished trial; a record names its
-policy by the digest of its weights, not by a path, so it continues on any machine that has the same weights. With `sheets`, each
-trial also leaves a PNG of what the policy saw: one column per camera, per keyframe a row of camera images and
-(for the affordance and oracle observations) a row of that channel.
+policy by the digest of its weights, not by a path, so it continues on any machine that has the same weights.
+With `sheets`, each trial also leaves a PNG of what the policy saw: one column per camera, per keyframe a row of
+camera images and (for the affordance and oracle observations) a row of that channel.
 """
 
 from __future__ import annotations

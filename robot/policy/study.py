@@ -10,9 +10,9 @@ each cell's runs with their training seed, episode seeds and the two commands th
 
 A training run whose trials are all recorded is skipped, checkpoint or not: the records folder alone carries a
 study to another machine (where an unfinished run is trained again and keeps its trials if its weights come
-out the same). One study at a time writes a results folder (a lock, released when its process ends however it ends); each stage's
-wall time is printed as it ends and kept in ``stages.json``. Run it in the background and run it again after a
-restart: it picks up where it stopped.
+out the same). One study at a time writes a results folder (a lock, released when its process ends however it
+ends); each stage's wall time is printed as it ends and kept in ``stages.json``. Run it in the background and run
+it again after a restart: it picks up where it stopped.
 """
 
 from __future__ import annotations
