@@ -63,35 +63,32 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
         for train_seed in train_seeds:
             config = replace(train_config or TrainConfig(), seed=train_seed)
             for task in tasks:
+                task_settings = [s for s in settings if s in get_task(task).settings]
                 for kind in kinds:
                     run = f"{task}-{kind}{seed_suffix(train_seed)}"
-                    if _run_recorded(out_dir, task, kind, train_seed, settings, trials, config.steps):
+                    if _run_recorded(out_dir, task, kind, train_seed, task_settings, trials, config.steps):
                         print(f"[study] {run}: every setting's trials are recorded", file=sys.stderr, flush=True)
                         continue  # on a fresh machine too: its checkpoint is not needed again
                     with stages.timed(f"train {run}"):
                         train_policy(task, kind, bundle=bundle, config=config, progress=progress)
-                    for setting in settings:
-                        if setting in get_task(task).settings:
-                            with stages.timed(f"eval {task}/{setting}/{kind}{seed_suffix(train_seed)}"):
-                                evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
-                                                progress=progress, train_seed=train_seed,
-                                                record=trial_record(out_dir, task, setting, kind, train_seed))
+                    for setting in task_settings:
+                        with stages.timed(f"eval {task}/{setting}/{kind}{seed_suffix(train_seed)}"):
+                            evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
+                                            progress=progress, train_seed=train_seed,
+                                            record=trial_record(out_dir, task, setting, kind, train_seed))
         return write_report(out_dir, trials, chart=chart, table=table, tasks=tasks)
 
 
 def _run_recorded(out_dir: Path, task: str, kind: str, train_seed: int, settings, trials: int, steps: int) -> bool:
-    """Whether every setting of `task` has `trials` recorded trials of the training run (`kind`, `train_seed`)
-    trained for `steps` steps."""
-    from ..tasks import get_task
-
+    """Whether each of `settings` (settings of `task`) has `trials` recorded trials of the training run (`kind`,
+    `train_seed`) trained for `steps` steps."""
     for setting in settings:
-        if setting in get_task(task).settings:
-            path = trial_record(out_dir, task, setting, kind, train_seed)
-            if not path.is_file():
-                return False
-            r = json.loads(path.read_text())
-            if r.get("trained_steps") != steps or len(r.get("outcomes", ())) < trials:
-                return False
+        path = trial_record(out_dir, task, setting, kind, train_seed)
+        if not path.is_file():
+            return False
+        r = json.loads(path.read_text())
+        if r.get("trained_steps") != steps or len(r.get("outcomes", ())) < trials:
+            return False
     return True
 
 
