@@ -53,11 +53,12 @@ def _add_policy_parsers(rsub, common) -> None:
     t = rsub.add_parser("train", help="train a keyframe policy on 10 demonstrations (resumable)")
     t.add_argument("--task", required=True, help="pour, open or insert")
     t.add_argument("--obs", required=True, help=obs_help)
-    t.add_argument("--recipe", default="study",
-                   help="training settings: study (default; the published study's), mirror (open's other cabinet: "
-                        "mirrored samples, visual vote prior, only the scene votes, 4000 steps) or height-votes "
-                        "(insert: heights voted as multiples of each pixel's own, only the scene votes)")
-    t.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the recipe's, 1500 for study)")
+    t.add_argument("--recipe", default=None,
+                   help="training settings (default: the task's, as in the study: mirror for pour, plain for open "
+                        "and insert): plain (every default), mirror (half of the samples mirrored, visual vote "
+                        "prior, only the scene votes, 4000 steps) or height-votes (heights voted as multiples of "
+                        "each pixel's own, only the scene votes)")
+    t.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the recipe's, 1500 for plain)")
     t.add_argument("--seed", type=int, default=0, help="training seed (default 0; N > 0 adds -seed<N> to the "
                                                        "default checkpoint name)")
     t.add_argument("--demos", type=Path, help="demonstrations folder (default $UAD_LITE_HOME/robot/demos/<task>; "
@@ -107,7 +108,7 @@ def _add_policy_parsers(rsub, common) -> None:
     s.add_argument("--train-seeds", type=int, nargs="+", default=[0], metavar="N",
                    help="train and evaluate every policy once per training seed; cells pool the runs (default 0)")
     s.add_argument("--steps", type=int, default=None,
-                   help="optimiser steps per policy (default: the study recipe's 1500; fewer only for a pilot run)")
+                   help="optimiser steps per policy (default: its task's recipe's; fewer only for a pilot run)")
     s.add_argument("--out", type=Path, help="results folder (default $UAD_LITE_HOME/robot/study)")
     s.add_argument("--chart", type=Path, help="also write the bar chart here (PNG)")
     s.add_argument("--table", type=Path, help="also write the Markdown table here")
@@ -132,9 +133,10 @@ def _train(args) -> int:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     if args.seed < 0:
         raise ConfigError(f"--seed must be at least 0, got {args.seed}")
-    from .policy.train import recipe, train_policy
+    from .policy.train import TASK_RECIPES, recipe, train_policy
 
-    config, model_config = recipe(args.recipe, seed=args.seed, **({"steps": args.steps} if args.steps else {}))
+    config, model_config = recipe(args.recipe or TASK_RECIPES[args.task], seed=args.seed,
+                                  **({"steps": args.steps} if args.steps else {}))
     result = train_policy(args.task, args.obs, demos_dir=args.demos, checkpoint=args.checkpoint, bundle=args.bundle,
                           config=config, model_config=model_config, progress=not args.json)
     print_result(args.json, result, f"{args.task}-{args.obs}: {result['step']} steps on {result['samples']} keyframes "
@@ -198,7 +200,6 @@ def _study(args) -> int:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     from .policy.observations import OBSERVATION_KINDS
     from .policy.study import default_study_dir, run_study, write_report
-    from .policy.train import TrainConfig
 
     out = args.out or default_study_dir()
     if args.report_only:
@@ -206,7 +207,7 @@ def _study(args) -> int:
     else:
         report = run_study(tasks, args.obs or list(OBSERVATION_KINDS), trials=args.trials, out_dir=out,
                            bundle=args.bundle, chart=args.chart, table=args.table, train_seeds=args.train_seeds,
-                           train_config=TrainConfig(steps=args.steps) if args.steps else None)
+                           overrides={"steps": args.steps} if args.steps else None)
     print(report["table"], end="")
     print(f"results in {report['out']}")
     return 0

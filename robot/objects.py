@@ -152,9 +152,10 @@ def add_cup(spec, name: str = "cup") -> SceneObject:
 
 # -- things to grasp ---------------------------------------------------------------------------------------------
 def add_marker(spec, name: str = "marker", variant: int = 0) -> SceneObject:
-    """A marker lying along its body x axis: variant 0 black (12 cm), 1 white with a blue cap and longer (15 cm),
-    about as thick (a 1 mm larger radius): the top-down grasp that the demonstrations teach holds it too."""
-    radius, half, body_rgba = ((0.009, 0.06, (0.08, 0.08, 0.08, 1)), (0.0095, 0.075, (0.95, 0.95, 0.95, 1)))[variant]
+    """A marker lying along its body x axis, 12 cm long: variant 0 black with a red cap, 1 white with a blue cap
+    and a 1 mm larger radius. Both have their centre of mass, where the demonstrations' top-down grasp holds
+    them, at the same place between their ends (a longer marker moves it: docs/experiments/2026-robot-policy.md)."""
+    radius, half, body_rgba = ((0.009, 0.06, (0.08, 0.08, 0.08, 1)), (0.0095, 0.06, (0.95, 0.95, 0.95, 1)))[variant]
     cap_rgba = ((0.75, 0.1, 0.1, 1), (0.1, 0.3, 0.8, 1))[variant]
     body = spec.worldbody.add_body(name=name)
     body.add_freejoint()

@@ -21,7 +21,7 @@ from ... import errors
 from ...atomic import write_json
 from .observations import ObservationEncoder, bundle_fingerprint, needs_robot_mask, observation_kind
 from .shipped import pinned_bundle, policy_checkpoint
-from .train import check_observation_version, load_checkpoint, weights_digest
+from .train import check_observation_version, load_checkpoint, recipe_of, weights_digest
 
 
 class PolicyAgent:
@@ -48,6 +48,7 @@ class PolicyAgent:
                         "train_wall_s": round(state["wall_s"], 1)}
         # What a trial record names the policy by: no machine paths, so records travel to another machine.
         self.identity = {"policy": self.path.name, "policy_digest": weights_digest(state["model"]),
+                         "recipe": recipe_of(state["train_config"], state["model_config"]),
                          "trained_steps": state["step"]}
         uad_model = None
         if self.kind.needs_model:

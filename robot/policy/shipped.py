@@ -116,7 +116,7 @@ def ship_policy(checkpoint: Path, note: str, records: list[Path] = (), root: Pat
     `records`; a policy that reads maps also pins `head` (default: the package's default head), the head
     folder its bundle was built from (:func:`pin_head`). Returns the JSON description written beside it."""
     from ...nn.statefile import save_state
-    from .train import load_checkpoint
+    from .train import load_checkpoint, recipe_of
 
     state = load_checkpoint(Path(checkpoint))
     if not state["complete"]:
@@ -129,7 +129,8 @@ def ship_policy(checkpoint: Path, note: str, records: list[Path] = (), root: Pat
     last = state["history"][-1] if state["history"] else {}
     about = {"task": state["task"], "obs": state["obs"], "obs_version": state.get("obs_version"),
              "note": note, "bundle": shipped["bundle"], "cameras": state["cameras"],
-             "training": {"steps": state["step"], "samples": state["samples"], "episodes": len(state["episodes"]),
+             "training": {"recipe": recipe_of(state["train_config"], state["model_config"]), "steps": state["step"],
+                          "samples": state["samples"], "episodes": len(state["episodes"]),
                           "demos_digest": state.get("demos_digest"), "seed": state["train_config"]["seed"],
                           "train_wall_s": round(state["wall_s"], 1), "final_losses": last},
              "model_config": state["model_config"], "success": _success(list(records))}

@@ -33,10 +33,9 @@ from .. import TASKS
 from . import STUDY_SETTINGS, robot_home, seed_suffix
 from .evaluate import evaluate_policy
 from .observations import OBSERVATION_KINDS
-from .train import TrainConfig, load_checkpoint, summary, train_policy
+from .train import TASK_RECIPES, load_checkpoint, recipe, summary, train_policy
 
 NOVEL = ("instance", "category", "instruction")  # the settings the target averages over (with pose apart)
-STUDY_STEPS = TrainConfig().steps  # a run of other length names its --steps in the cell's command
 
 
 def default_study_dir() -> Path:
@@ -48,21 +47,20 @@ def trial_record(out_dir: Path, task: str, setting: str, kind: str, train_seed: 
 
 
 def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTINGS, trials: int = 15, seed: int = 0,
-              out_dir: Path | None = None, bundle=None, train_config: TrainConfig | None = None,
+              out_dir: Path | None = None, bundle=None, overrides: dict | None = None,
               chart: Path | None = None, table: Path | None = None, progress: bool = True,
               train_seeds=(0,)) -> dict:
-    """Train and evaluate everything missing (every policy once per training seed in `train_seeds`; each run
-    is evaluated on the same episode seeds), then write the report; returns the report's summary."""
-    from dataclasses import replace
-
+    """Train and evaluate everything missing (every policy once per training seed in `train_seeds`, with its
+    task's recipe, `TASK_RECIPES`, and the `TrainConfig` fields of `overrides` on top, e.g. a pilot's ``steps``;
+    each run is evaluated on the same episode seeds), then write the report; returns the report's summary."""
     from ..tasks import get_task
 
     out_dir = Path(out_dir) if out_dir is not None else default_study_dir()
     with study_lock(out_dir):
         stages = Stages(out_dir / "stages.json")
         for train_seed in train_seeds:
-            config = replace(train_config or TrainConfig(), seed=train_seed)
             for task in tasks:
+                config, model_config = recipe(TASK_RECIPES[task], **{**(overrides or {}), "seed": train_seed})
                 task_settings = [s for s in settings if s in get_task(task).settings]
                 for kind in kinds:
                     run = f"{task}-{kind}{seed_suffix(train_seed)}"
@@ -70,7 +68,8 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
                         print(f"[study] {run}: every setting's trials are recorded", file=sys.stderr, flush=True)
                         continue  # on a fresh machine too: its checkpoint is not needed again
                     with stages.timed(f"train {run}"):
-                        train_policy(task, kind, bundle=bundle, config=config, progress=progress)
+                        train_policy(task, kind, bundle=bundle, config=config, model_config=model_config,
+                                     progress=progress)
                     for setting in task_settings:
                         with stages.timed(f"eval {task}/{setting}/{kind}{seed_suffix(train_seed)}"):
                             evaluate_policy(task, setting, kind, trials=trials, seed=seed, bundle=bundle,
@@ -81,13 +80,14 @@ def run_study(tasks=TASKS, kinds=tuple(OBSERVATION_KINDS), settings=STUDY_SETTIN
 
 def _run_recorded(out_dir: Path, task: str, kind: str, train_seed: int, settings, trials: int, steps: int) -> bool:
     """Whether each of `settings` (settings of `task`) has `trials` recorded trials of the training run (`kind`,
-    `train_seed`) trained for `steps` steps."""
+    `train_seed`) trained with the task's recipe for `steps` steps."""
     for setting in settings:
         path = trial_record(out_dir, task, setting, kind, train_seed)
         if not path.is_file():
             return False
         r = json.loads(path.read_text())
-        if r.get("trained_steps") != steps or len(r.get("outcomes", ())) < trials:
+        if (r.get("recipe"), r.get("trained_steps")) != (TASK_RECIPES[task], steps) \
+                or len(r.get("outcomes", ())) < trials:
             return False
     return True
 
@@ -157,11 +157,21 @@ def _cell_runs(runs: list[dict], trials: int) -> list[dict]:
         first = min(seeds, default=0)
         out.append({"train_seed": r["train_seed"], "episode_seeds": [first, first + trials - 1],
                     "trials_done": len(done), "successes": sum(o["success"] for o in done),
-                    "train": f"uad-lite robot train --task {r['task']} --obs {r['obs']} --seed {r['train_seed']}"
-                             + ("" if r.get("trained_steps", STUDY_STEPS) == STUDY_STEPS else f" --steps {r['trained_steps']}"),
+                    "train": _train_command(r),
                     "eval": f"uad-lite robot eval --task {r['task']} --setting {r['setting']} --obs {r['obs']} "
                             f"--train-seed {r['train_seed']} --seed {first} --trials {trials} --record {r['path']}"})
     return out
+
+
+def _train_command(r: dict) -> str:
+    """The `robot train` command of a record's run: the recipe and steps named where they are not the task's."""
+    command = f"uad-lite robot train --task {r['task']} --obs {r['obs']} --seed {r['train_seed']}"
+    name = r.get("recipe") or TASK_RECIPES[r["task"]]
+    if name != TASK_RECIPES[r["task"]]:
+        command += f" --recipe {name}"
+    if r.get("trained_steps") != recipe(name)[0].steps:
+        command += f" --steps {r['trained_steps']}"
+    return command
 
 
 def _cell(runs: list[dict] | None, trials: int) -> str:

@@ -4,15 +4,16 @@ The checkpoint (``$UAD_LITE_HOME/robot/policies/<task>-<kind>.pt`` unless anothe
 atomically every `TrainConfig.checkpoint_every` steps with the optimiser, the schedule and every random state,
 so a killed run continues where it stopped and ends with the same weights as an uninterrupted one.
 
-`RECIPES` names the settings a run can be trained with (``uad-lite robot train --recipe NAME``): the published
-study's defaults, and the variants that docs/experiments/ reports on.
+`RECIPES` names the settings a run can be trained with (``uad-lite robot train --recipe NAME``): every default
+(`plain`) and the variants that docs/experiments/ reports on; `TASK_RECIPES` is the one each task's policies are
+trained with by default and in the study.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -56,14 +57,17 @@ class Recipe:
 
 
 RECIPES = {
-    "study": Recipe("the published study's (docs/robot_study.md): every default"),
-    "mirror": Recipe("open's other cabinet: half of the samples mirrored in the plane y = 0, a learned vote prior "
-                     "from the visual channels, only the scene's pixels voting, 4000 steps",
+    "plain": Recipe("every default: 1500 steps, every pixel voting"),
+    "mirror": Recipe("pour's two arrangements alike: half of the samples mirrored in the plane y = 0, a learned "
+                     "vote prior from the visual channels, only the scene's pixels voting, 4000 steps",
                      train={"mirror": 0.5, "steps": 4000}, model={"visual_votes": True, "robot_votes": False}),
     "height-votes": Recipe("insert's grasp height: each pixel votes for a multiple of its own height above the "
                            "table, only the scene's pixels voting",
                            model={"height_votes": True, "robot_votes": False}),
 }
+# Each task's recipe (`robot train` without --recipe, and the study): pour's policies see both of its arrangements
+# only when half of their samples are mirrored (docs/experiments/2026-robot-policy.md).
+TASK_RECIPES = {"pour": "mirror", "open": "plain", "insert": "plain"}
 
 
 def recipe(name: str, **train) -> tuple[TrainConfig, dict]:
@@ -73,6 +77,21 @@ def recipe(name: str, **train) -> tuple[TrainConfig, dict]:
         raise errors.ConfigError(f"unknown recipe {name!r}; choose from {', '.join(RECIPES)}")
     r = RECIPES[name]
     return TrainConfig(**{**r.train, **train}), dict(r.model)
+
+
+def recipe_of(train_config: dict, model_config: dict) -> str | None:
+    """The recipe a checkpoint's settings (`train_config`, `model_config` as saved) are, its steps and seed aside
+    (a pilot may shorten any recipe); None for settings no recipe has."""
+    from .model import PolicyConfig
+
+    defaults = {f.name: f.default for f in (*fields(TrainConfig), *fields(PolicyConfig)) if f.default is not MISSING}
+    saved = {**defaults, **train_config, **model_config}
+    keys = {k for r in RECIPES.values() for k in (*r.train, *r.model)} - {"steps"}
+    for name, r in RECIPES.items():
+        wanted = {**defaults, **r.train, **r.model}
+        if all(saved[k] == wanted[k] for k in keys):
+            return name
+    return None
 
 
 # What every policy checkpoint holds (`Trainer.snapshot`); a file without them is refused, not half read.

@@ -38,8 +38,13 @@ def test_the_novel_things_to_insert_are_held_like_the_training_marker():
         # ... long enough to stand in the holder, lying along x as the marker does.
         pts = env.local_points(env.scene.objects["item"])
         assert np.ptp(pts[:, 0]) > 0.09 and np.ptp(pts[:, 0]) > 3 * np.ptp(pts[:, 1])
-    assert train.scene.objects["item"].props["half_length"] != make("insert", "instance", camera_size=None) \
-        .scene.objects["item"].props["half_length"]
+    # The white marker is another look at the training marker's length: its centre of mass, where the
+    # demonstrations grasp, lies where theirs does between its ends.
+    white = make("insert", "instance", camera_size=None)
+    assert white.scene.objects["item"].props["half_length"] == train.scene.objects["item"].props["half_length"]
+    colours = [env.model.geom_rgba[env.model.geom(f"marker/{g}").id].tolist() for env in (train, white)
+               for g in ("barrel", "cap")]
+    assert colours[:2] != colours[2:]
 
 
 @pytest.mark.parametrize("task", ["pour", "insert"])

@@ -3,6 +3,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,8 @@ from uad_lite.robot.policy.train import TrainConfig, load_checkpoint, train_poli
 TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
 INSERT_LOW, INSERT_HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
 # Long enough for the tiny policy's loss to settle: about 0.65 of its first value after 120 steps, 0.76 after 60.
-TINY_TRAINING = TrainConfig(steps=120, checkpoint_every=20, warmup=5, lr=2e-3)
+TINY_SETTINGS = dict(steps=120, checkpoint_every=20, warmup=5, lr=2e-3)
+TINY_TRAINING = TrainConfig(**TINY_SETTINGS)
 
 
 @pytest.fixture(scope="session")
@@ -185,14 +187,22 @@ def test_checkpoints_of_earlier_editions_load_or_are_refused_by_name(tiny_checkp
 
 
 def test_recipes_name_the_study_and_its_variants():
-    from uad_lite.robot.policy.train import RECIPES, recipe
+    from uad_lite.robot import TASKS
+    from uad_lite.robot.policy.model import PolicyConfig
+    from uad_lite.robot.policy.train import RECIPES, TASK_RECIPES, recipe, recipe_of
 
-    assert recipe("study") == (TrainConfig(), {})
+    assert recipe("plain") == (TrainConfig(), {})
     config, model = recipe("mirror", seed=2)
     assert (config.mirror, config.steps, config.seed) == (0.5, 4000, 2)
     assert model == {"visual_votes": True, "robot_votes": False}
     assert recipe("mirror", steps=10)[0].steps == 10  # given settings win over the recipe's
-    assert set(RECIPES) == {"study", "mirror", "height-votes"}
+    assert set(RECIPES) == {"plain", "mirror", "height-votes"}
+    assert set(TASK_RECIPES) == set(TASKS) and set(TASK_RECIPES.values()) <= set(RECIPES)
+    policy = PolicyConfig("oracle", 3, (0, 0, 0), (1, 1, 1)).to_dict()
+    for name in RECIPES:  # a checkpoint's saved settings name their recipe, at any steps and seed
+        config, model = recipe(name, steps=7, seed=3)
+        assert recipe_of(asdict(config), {**policy, **model}) == name
+    assert recipe_of(asdict(TrainConfig(mirror=0.25)), policy) is None
     with pytest.raises(errors.ConfigError, match="unknown recipe 'shift'"):
         recipe("shift")
 
@@ -255,7 +265,7 @@ def test_study_records_travel_to_another_machine(tiny_checkpoint, tmp_path, monk
     home = tmp_path / "fresh-home"
     monkeypatch.setenv("UAD_LITE_HOME", str(home))
     report = run_study(("insert",), ("oracle",), settings=("pose",), trials=2, out_dir=study, progress=False,
-                       train_config=TINY_TRAINING)
+                       overrides=TINY_SETTINGS)
     assert not (home / "robot").exists()  # no demonstrations recorded, no policy trained
     k = sum(o["success"] for o in first["outcomes"])
     assert report["success"]["insert/pose/oracle"] == k / 2
@@ -265,6 +275,12 @@ def test_study_records_travel_to_another_machine(tiny_checkpoint, tmp_path, monk
     assert _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, TINY_TRAINING.steps)
     assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, 1500)
     assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 3, TINY_TRAINING.steps)
+    # So is a run of another recipe than the task's (insert's is plain), and its command says which it was.
+    assert saved["recipe"] == "plain"
+    record.write_text(json.dumps({**saved, "recipe": "height-votes"}))
+    assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, TINY_TRAINING.steps)
+    run = write_report(study, trials=2)["cells"]["insert/pose/oracle"][0]
+    assert run["train"] == "uad-lite robot train --task insert --obs oracle --seed 0 --recipe height-votes --steps 120"
 
 
 def test_study_pools_the_trials_of_every_training_run(tiny_demos, tiny_checkpoint, tmp_path, monkeypatch):

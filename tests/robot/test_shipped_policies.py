@@ -37,6 +37,7 @@ def test_a_shipped_policy_drops_the_resume_state_and_evaluation_finds_it(tiny_ch
     about = json.loads(path.with_suffix(".json").read_text())
     assert about["note"] == "a tiny test policy" and about["task"] == "insert" and about["obs"] == "oracle"
     assert set(about["success"]) == {"pose"} and about["success"]["pose"]["trials"] == 1
+    assert about["training"]["recipe"] == "plain"  # the settings it was trained with, by name
     assert not Path(state["demos_dir"]).is_absolute()
 
     # Nothing trained at the default path: evaluation takes the shipped policy; a trained one comes first.
