@@ -54,10 +54,11 @@ def _add_policy_parsers(rsub, common) -> None:
     t.add_argument("--task", required=True, help="pour, open or insert")
     t.add_argument("--obs", required=True, help=obs_help)
     t.add_argument("--recipe", default=None,
-                   help="training settings (default: the task's, as in the study: mirror for pour, plain for open "
-                        "and insert): plain (every default), mirror (half of the samples mirrored, visual vote "
-                        "prior, only the scene votes, 4000 steps) or height-votes (heights voted as multiples of "
-                        "each pixel's own, only the scene votes)")
+                   help="training settings (default: the task's, as in the study: mirror for pour, plain for open, "
+                        "vote-prior for insert): plain (every default), mirror (half of the samples mirrored, visual "
+                        "vote prior, only the scene votes, 4000 steps), vote-prior (visual vote prior, only the "
+                        "scene votes, 3000 steps) or height-votes (heights voted as multiples of each pixel's own, "
+                        "only the scene votes)")
     t.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the recipe's, 1500 for plain)")
     t.add_argument("--seed", type=int, default=0, help="training seed (default 0; N > 0 adds -seed<N> to the "
                                                        "default checkpoint name)")

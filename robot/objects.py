@@ -153,8 +153,8 @@ def add_cup(spec, name: str = "cup") -> SceneObject:
 # -- things to grasp ---------------------------------------------------------------------------------------------
 def add_marker(spec, name: str = "marker", variant: int = 0) -> SceneObject:
     """A marker lying along its body x axis, 12 cm long: variant 0 black with a red cap, 1 white with a blue cap
-    and a 1 mm larger radius. Both have their centre of mass, where the demonstrations' top-down grasp holds
-    them, at the same place between their ends (a longer marker moves it: docs/experiments/2026-robot-policy.md)."""
+    and 1 mm thicker. Both have their centre of mass, where the demonstrations' top-down grasp holds them, at the
+    same place between their ends (a longer marker moves it: docs/experiments/2026-robot-policy.md)."""
     radius, half, body_rgba = ((0.009, 0.06, (0.08, 0.08, 0.08, 1)), (0.0095, 0.06, (0.95, 0.95, 0.95, 1)))[variant]
     cap_rgba = ((0.75, 0.1, 0.1, 1), (0.1, 0.3, 0.8, 1))[variant]
     body = spec.worldbody.add_body(name=name)
@@ -189,8 +189,11 @@ class ProceduralPick:
 
 
 # The objects of the novel-instruction settings (in their scenes only, never in the demonstrations) and the
-# distractors that stand in their places in the other settings.
-POTTED_PLANT = ProceduralPick("potted plant", 1010, "potted plant", "pot", 0, 0.13, ("pot", "soil"))
+# distractors that stand in their places in the other settings. The plant is the factory's lowest, widest pot of seeds
+# 1000-1059 (0.74 times as tall as its radius), 16 cm across like the training bowl: a container poured into the way
+# the demonstrations pour into the bowl (into the former pot, 13 cm across and 10 cm tall, even the oracle policy
+# poured 2 times in 15).
+POTTED_PLANT = ProceduralPick("potted plant", 1014, "potted plant", "pot", 0, 0.16, ("pot", "soil"))
 CARROT = ProceduralPick("carrot", 1000, "carrot", "root", 2, 0.02, ("root",))
 JAR = ProceduralPick("jar", 1000, "jar", "body", 2, 0.11, ("body", "lid"))
 SCREWDRIVER = ProceduralPick("screwdriver", 1000, "screwdriver", "handle", 2, 0.018, ("handle", "tip"))

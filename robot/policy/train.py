@@ -61,13 +61,17 @@ RECIPES = {
     "mirror": Recipe("pour's two arrangements alike: half of the samples mirrored in the plane y = 0, a learned "
                      "vote prior from the visual channels, only the scene's pixels voting, 4000 steps",
                      train={"mirror": 0.5, "steps": 4000}, model={"visual_votes": True, "robot_votes": False}),
+    "vote-prior": Recipe("insert's: a learned vote prior from the visual channels, only the scene's pixels voting, "
+                         "3000 steps (at 1500 some training seeds have not converged)",
+                         train={"steps": 3000}, model={"visual_votes": True, "robot_votes": False}),
     "height-votes": Recipe("insert's grasp height: each pixel votes for a multiple of its own height above the "
                            "table, only the scene's pixels voting",
                            model={"height_votes": True, "robot_votes": False}),
 }
 # Each task's recipe (`robot train` without --recipe, and the study): pour's policies see both of its arrangements
-# only when half of their samples are mirrored (docs/experiments/2026-robot-policy.md).
-TASK_RECIPES = {"pour": "mirror", "open": "plain", "insert": "plain"}
+# only when half of their samples are mirrored; insert's need twice the steps, or one training seed in three fits
+# not even its demonstrations (docs/experiments/2026-robot-policy.md).
+TASK_RECIPES = {"pour": "mirror", "open": "plain", "insert": "vote-prior"}
 
 
 def recipe(name: str, **train) -> tuple[TrainConfig, dict]:

@@ -63,9 +63,11 @@ def test_novel_instruction_objects_are_procedural_seen_and_in_no_demonstration(t
     env.close()
 
 
-def test_the_potted_plant_is_a_pour_target_with_its_soil_below_the_rim():
-    env = make("pour", "instruction", camera_size=None)
-    plant = env.scene.objects["target"]
-    p = plant.props
+def test_the_potted_plant_is_a_pour_target_shaped_like_the_training_bowl():
+    env, train = make("pour", "instruction", camera_size=None), make("pour", "train", camera_size=None)
+    plant, bowl = env.scene.objects["target"], train.scene.objects["target"]
+    p, b = plant.props, bowl.props
     assert plant.kind == "potted plant" and p["soil_high"][2] < p["rim_height"]
     assert 0.04 < p["rim_radius"] < p["outer_radius"] and p["base_height"] < p["soil_low"][2]
+    # Poured into the way the demonstrations pour into the bowl: about as wide and as high at the rim.
+    assert abs(p["outer_radius"] - b["outer_radius"]) < 0.015 and abs(p["rim_height"] - b["rim_height"]) < 0.015

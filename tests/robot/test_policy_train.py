@@ -15,7 +15,7 @@ from uad_lite import errors  # noqa: E402
 from uad_lite.robot.policy.data import load_demos  # noqa: E402
 from uad_lite.robot.policy.evaluate import PolicyAgent, evaluate_policy  # noqa: E402
 from uad_lite.robot.policy.study import run_study, trial_record, write_report  # noqa: E402
-from uad_lite.robot.policy.train import TrainConfig, load_checkpoint, train_policy  # noqa: E402
+from uad_lite.robot.policy.train import TASK_RECIPES, TrainConfig, load_checkpoint, recipe, train_policy  # noqa: E402
 
 TINY = dict(dim=16, layers=1, heads=2, stem=(8, 16), rot_bins=36)
 INSERT_LOW, INSERT_HIGH = (0.15, -0.55, 0.005), (0.85, 0.55, 0.7)
@@ -36,9 +36,10 @@ def tiny_demos(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def tiny_checkpoint(tiny_demos, tmp_path_factory):
+    """A tiny insert policy with insert's recipe (its model settings), shortened to `TINY_SETTINGS`."""
     path = tmp_path_factory.mktemp("policies") / "insert-oracle.pt"
-    train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=path, model_config=TINY, progress=False,
-                 config=TINY_TRAINING)
+    train_policy("insert", "oracle", demos_dir=tiny_demos, checkpoint=path, progress=False, config=TINY_TRAINING,
+                 model_config={**TINY, **recipe(TASK_RECIPES["insert"])[1]})
     return path
 
 
@@ -65,7 +66,7 @@ def test_checkpoint_loads_and_acts(tiny_checkpoint):
     from uad_lite.robot import make
 
     agent = PolicyAgent(tiny_checkpoint)
-    env = make("insert", "pose", camera_size=agent.camera_size, part_masks=True)
+    env = make("insert", "pose", camera_size=agent.camera_size, part_masks=True, robot_masks=True)
     obs, _ = env.reset(seed=0)
     action = agent.act(obs)
     env.close()
@@ -196,7 +197,7 @@ def test_recipes_name_the_study_and_its_variants():
     assert (config.mirror, config.steps, config.seed) == (0.5, 4000, 2)
     assert model == {"visual_votes": True, "robot_votes": False}
     assert recipe("mirror", steps=10)[0].steps == 10  # given settings win over the recipe's
-    assert set(RECIPES) == {"plain", "mirror", "height-votes"}
+    assert set(RECIPES) == {"plain", "mirror", "vote-prior", "height-votes"}
     assert set(TASK_RECIPES) == set(TASKS) and set(TASK_RECIPES.values()) <= set(RECIPES)
     policy = PolicyConfig("oracle", 3, (0, 0, 0), (1, 1, 1)).to_dict()
     for name in RECIPES:  # a checkpoint's saved settings name their recipe, at any steps and seed
@@ -275,8 +276,8 @@ def test_study_records_travel_to_another_machine(tiny_checkpoint, tmp_path, monk
     assert _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, TINY_TRAINING.steps)
     assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, 1500)
     assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 3, TINY_TRAINING.steps)
-    # So is a run of another recipe than the task's (insert's is plain), and its command says which it was.
-    assert saved["recipe"] == "plain"
+    # So is a run of another recipe than the task's, and its command says which it was.
+    assert saved["recipe"] == TASK_RECIPES["insert"]
     record.write_text(json.dumps({**saved, "recipe": "height-votes"}))
     assert not _run_recorded(study, "insert", "oracle", 0, ("pose",), 2, TINY_TRAINING.steps)
     run = write_report(study, trials=2)["cells"]["insert/pose/oracle"][0]

@@ -18,7 +18,7 @@ from uad_lite.robot.policy import default_checkpoint, shipped  # noqa: E402
 from uad_lite.robot.policy.evaluate import evaluate_policy  # noqa: E402
 from uad_lite.robot.policy.model import KeyframePolicy, PolicyConfig  # noqa: E402
 from uad_lite.robot.policy.observations import bundle_fingerprint  # noqa: E402
-from uad_lite.robot.policy.train import check_observation_version, load_checkpoint  # noqa: E402
+from uad_lite.robot.policy.train import TASK_RECIPES, check_observation_version, load_checkpoint  # noqa: E402
 
 
 def test_a_shipped_policy_drops_the_resume_state_and_evaluation_finds_it(tiny_checkpoint, tmp_path,  # noqa: F811
@@ -37,7 +37,7 @@ def test_a_shipped_policy_drops_the_resume_state_and_evaluation_finds_it(tiny_ch
     about = json.loads(path.with_suffix(".json").read_text())
     assert about["note"] == "a tiny test policy" and about["task"] == "insert" and about["obs"] == "oracle"
     assert set(about["success"]) == {"pose"} and about["success"]["pose"]["trials"] == 1
-    assert about["training"]["recipe"] == "plain"  # the settings it was trained with, by name
+    assert about["training"]["recipe"] == TASK_RECIPES["insert"]  # the settings it was trained with, by name
     assert not Path(state["demos_dir"]).is_absolute()
 
     # Nothing trained at the default path: evaluation takes the shipped policy; a trained one comes first.
