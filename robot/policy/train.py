@@ -69,8 +69,8 @@ RECIPES = {
                            model={"height_votes": True, "robot_votes": False}),
 }
 # Each task's recipe (`robot train` without --recipe, and the study): pour's policies see both of its arrangements
-# only when half of their samples are mirrored; insert's need twice the steps, or one training seed in three fits
-# not even its demonstrations (docs/experiments/2026-robot-policy.md).
+# only when half of their samples are mirrored; without the vote prior and twice the steps, one of insert's training
+# seeds in three fits not even its demonstrations (docs/experiments/2026-robot-policy.md).
 TASK_RECIPES = {"pour": "mirror", "open": "plain", "insert": "vote-prior"}
 
 
