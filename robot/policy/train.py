@@ -56,14 +56,15 @@ class Recipe:
     model: dict = field(default_factory=dict)
 
 
+VOTE_PRIOR = {"visual_votes": True, "robot_votes": False}  # a learned vote prior, only the scene's pixels voting
 RECIPES = {
     "plain": Recipe("every default: 1500 steps, every pixel voting"),
     "mirror": Recipe("pour's two arrangements alike: half of the samples mirrored in the plane y = 0, a learned "
                      "vote prior from the visual channels, only the scene's pixels voting, 4000 steps",
-                     train={"mirror": 0.5, "steps": 4000}, model={"visual_votes": True, "robot_votes": False}),
+                     train={"mirror": 0.5, "steps": 4000}, model=VOTE_PRIOR),
     "vote-prior": Recipe("insert's: a learned vote prior from the visual channels, only the scene's pixels voting, "
                          "3000 steps (at 1500 some training seeds have not converged)",
-                         train={"steps": 3000}, model={"visual_votes": True, "robot_votes": False}),
+                         train={"steps": 3000}, model=VOTE_PRIOR),
     "height-votes": Recipe("insert's grasp height: each pixel votes for a multiple of its own height above the "
                            "table, only the scene's pixels voting",
                            model={"height_votes": True, "robot_votes": False}),
