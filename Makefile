@@ -44,7 +44,7 @@ MODEL_WORK ?= runs/model
 model: install
 	$(BIN)/python -m uad_lite.train.make_model --work $(MODEL_WORK) --release export/default_model
 
-# The held-out study (novel instances, categories, instructions) on the same data: its own head and report.
+# The held-out study (novel instances, categories, instructions): rooms of its own that hold them out, its head and report.
 study: install
 	$(BIN)/python -m uad_lite.train.make_model --work $(MODEL_WORK) --heads study
 

@@ -7,7 +7,8 @@ import pytest
 
 from uad_lite.annotate.registry import registry
 from uad_lite.annotate.room_dataset import RoomConfig, RoomDataset, assign_splits, build_rooms, plan_rooms
-from uad_lite.annotate.rooms import RoomRenderer, load_pieces, sample_camera, stage, _inside_anything
+from uad_lite.annotate.rooms import (CLOSE_UP_SPAN, RoomRenderer, load_pieces, sample_camera, small_objects, stage,
+                                     _inside_anything)
 from uad_lite.errors import ConfigError
 from uad_lite.plugins.parts import phrasings
 
@@ -39,6 +40,26 @@ def test_a_rendered_room_labels_every_object_pixel_with_its_part(assets):
         assert mask.dtype == bool and mask.shape == view.label.shape
 
 
+def test_close_ups_show_a_small_object_larger_than_the_other_anchored_views(assets):
+    rng = np.random.default_rng(1)
+    objects = [load_pieces(a) for a in assets if a.category in ("mug", "knife", "bowl")][:3]
+    room = stage(objects, rng, [], support="table")
+    small = small_objects(room)
+    assert small and all(room.placed[i].obj.category != "cabinet" for i in small)
+
+    def pixels(span=None):
+        with RoomRenderer(room, (120, 160), shadows=256) as renderer:
+            shares = []
+            for _ in range(12):
+                camera = sample_camera(room, rng, small[0], *([span] if span else []))
+                label = renderer.render(*camera).label
+                shown = [k for k, (o, _) in enumerate(renderer.pieces) if o == small[0]]
+                shares.append(np.isin(label, shown).mean())
+        return np.median(shares)
+
+    assert pixels(CLOSE_UP_SPAN) > 2 * pixels()
+
+
 def test_splits_hold_out_whole_categories_and_some_instances(assets):
     splits = assign_splits(assets, RoomConfig(novel_categories=0.2, novel_instances=0.34))
     by = {}
@@ -56,6 +77,10 @@ def test_splits_hold_out_whole_categories_and_some_instances(assets):
         else:
             assert set(members) == {"train"}, "training and validation rooms show training objects only"
     assert plan_rooms(assets, splits, RoomConfig(rooms=10, heldout_rooms=0.3, val_rooms=0.2)) == plans[:10]
+    # Zero shares hold nothing out: every category comes up in training rooms (the shipped model's data).
+    everything = RoomConfig(novel_categories=0.0, novel_instances=0.0, heldout_rooms=0.0, rooms=40)
+    assert set(assign_splits(assets, everything).values()) == {"train"}
+    assert {p["group"] for p in plan_rooms(assets, assign_splits(assets, everything), everything)} == {"train", "val"}
 
 
 def test_room_dataset_is_written_resumed_and_extended(assets, tmp_path):

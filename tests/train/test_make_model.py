@@ -18,6 +18,8 @@ def test_make_model_runs_every_stage_and_resumes(tmp_path):
     stages = json.loads((work / "stages.json").read_text())
     assert {"generate", "rooms", "cache", "train model", "release"} <= set(stages)
     assert (tmp_path / "head" / "head.safetensors").is_file() and (tmp_path / "head" / "config.json").is_file()
+    splits = {o["split"] for o in json.loads((work / "rooms" / "meta.json").read_text())["objects"].values()}
+    assert splits == {"train"}, "the shipped model's rooms hold no category or instance out"
     again = subprocess.run(argv, capture_output=True, text=True, timeout=900)
     assert again.returncode == 0, again.stderr[-2000:]
     stages = json.loads((work / "stages.json").read_text())

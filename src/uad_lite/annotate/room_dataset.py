@@ -30,7 +30,7 @@ from PIL import Image
 from ..atomic import write_atomic, write_json
 from ..errors import AssetError, ConfigError
 from .assets import Asset
-from .rooms import PLACEMENT, RoomObject, RoomRenderer, load_pieces, sample_camera, stage
+from .rooms import CLOSE_UP_SPAN, PLACEMENT, RoomObject, RoomRenderer, load_pieces, sample_camera, small_objects, stage
 
 FORMAT = "uad-lite-rooms"
 FORMAT_VERSION = 1
@@ -40,7 +40,7 @@ GROUPS = ("train", "heldout", "val")
 @dataclass
 class RoomConfig:
     rooms: int = 700
-    views: int = 6                          # per room: one overview, the rest aimed at an object
+    views: int = 6                          # per room: one overview, every third a close-up of a small object, the rest aimed at one
     objects: tuple[int, int] = (3, 9)       # objects per room, inclusive
     size: tuple[int, int] = (336, 448)      # (height, width) of a view
     heldout_rooms: float = 0.12             # share of rooms built around a held-out object
@@ -53,19 +53,20 @@ class RoomConfig:
 
 def assign_splits(assets: list[Asset], config: RoomConfig, askable: set[str] | None = None) -> dict[str, str]:
     """object id -> train | novel_instance | novel_category, seeded. Only categories with several objects
-    (and, given `askable`, a part some instruction asks for) are held out."""
+    (and, given `askable`, a part some instruction asks for) are held out; zero shares hold out nothing."""
     rng = np.random.default_rng([config.seed, 17])
     by_category: dict[str, list[str]] = {}
     for a in assets:
         by_category.setdefault(a.category, []).append(a.id)
     candidates = sorted(c for c, ids in by_category.items() if len(ids) > 1 and (askable is None or c in askable))
-    count = min(len(candidates) - 1, max(1, round(config.novel_categories * len(by_category)))) if len(candidates) > 1 else 0
+    count = min(len(candidates) - 1, max(1, round(config.novel_categories * len(by_category)))) \
+        if len(candidates) > 1 and config.novel_categories > 0 else 0
     novel = set(rng.choice(candidates, size=count, replace=False).tolist()) if count else set()
     splits = {}
     for category, ids in sorted(by_category.items()):
         ids = sorted(ids)
         held = set()
-        if category not in novel and len(ids) > 2:
+        if category not in novel and len(ids) > 2 and config.novel_instances > 0:
             held = set(rng.choice(ids, size=max(1, round(config.novel_instances * len(ids))), replace=False).tolist())
         for i in ids:
             splits[i] = "novel_category" if category in novel else "novel_instance" if i in held else "train"
@@ -234,13 +235,17 @@ def _record_object(meta: dict, obj: RoomObject, provider) -> None:
 def _render_room(out: Path, room, plan: dict, config: RoomConfig, rng) -> list[dict]:
     rows = []
     anchors = [i for i, p in enumerate(room.placed) if p.obj.id == plan["anchor"]] if plan["anchor"] else []
+    small = small_objects(room)
     with RoomRenderer(room, config.size) as renderer:
         for v in range(config.views):
             if v == 0 and not anchors:
                 eye, target, fovy = sample_camera(room, rng)
+            elif v % 2 == 1 and anchors:
+                eye, target, fovy = sample_camera(room, rng, anchors[0])
+            elif v % 3 == 1 and small and not anchors:    # every third view a close-up of a small object, in turn
+                eye, target, fovy = sample_camera(room, rng, small[(v // 3) % len(small)], CLOSE_UP_SPAN)
             else:
-                anchor = anchors[0] if anchors and v % 2 == 1 else int(rng.integers(len(room.placed)))
-                eye, target, fovy = sample_camera(room, rng, anchor)
+                eye, target, fovy = sample_camera(room, rng, int(rng.integers(len(room.placed))))
             view = renderer.render(eye, target, fovy)
             stem = f"{plan['room']:05d}_{v:02d}"
             Image.fromarray(view.rgb).save(out / "views" / f"{stem}.png", compress_level=1)

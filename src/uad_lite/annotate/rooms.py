@@ -68,6 +68,12 @@ class RoomObject:
         points = np.concatenate([p.vertices for p in self.pieces])
         return points.min(0), points.max(0)
 
+    @property
+    def size(self) -> float:
+        """The diagonal of its box, metres."""
+        lo, hi = self.extent()
+        return float(np.linalg.norm(hi - lo))
+
 
 def load_pieces(asset: Asset, split: str = "train") -> RoomObject:
     """Read a mesh asset's pieces (trimesh): part from each node's name, colour, texture and finish."""
@@ -402,11 +408,14 @@ class RoomRenderer:
 
 
 ANCHOR_SPAN = (0.08, 1.2)   # share of the image height an anchored object spans (log-uniform)
+CLOSE_UP_SPAN = (0.6, 1.5)  # the same in close-ups of small objects, where a tool's head covers many patches
+SMALL_OBJECT = 0.4          # metres: an object whose box diagonal is shorter gets close-ups
 
 
-def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = None,
+                  span: tuple[float, float] = ANCHOR_SPAN) -> tuple[np.ndarray, np.ndarray, float]:
     """A viewpoint on the room: (eye, target, fovy). With `anchor`, aimed at that placed object from a
-    distance at which it spans a log-uniform `ANCHOR_SPAN` of the image height (from across the room to
+    distance at which it spans a log-uniform `span` of the image height (from across the room to
     close-ups where a spoon fills the frame, as in photos of one object; 0.1-2.5 m), looking down more
     steeply the closer it is; else at the middle of the objects from 0.8-2.2 m. The eye stays in the room
     and out of the furniture and the support."""
@@ -415,14 +424,14 @@ def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = Non
         placed = room.placed[anchor]
         lo, hi = placed.obj.extent()
         target = placed.position + np.array([0.0, 0.0, (hi[2] - lo[2]) * rng.uniform(0.2, 0.7)])
-        size = float(np.linalg.norm(hi - lo))
+        size = placed.obj.size
     else:
         target = np.mean([p.position for p in room.placed], 0) if room.placed else np.array([0.5, 0, room.top])
     x0, x1, y0, y1 = room.area
     for _ in range(30):
         steepest = 70.0
         if anchor is not None:
-            fraction = np.exp(rng.uniform(*np.log(ANCHOR_SPAN)))
+            fraction = np.exp(rng.uniform(*np.log(span)))
             distance = float(np.clip(size / (fraction * 2 * np.tan(np.radians(fovy) / 2)), 0.1, 2.5))
             steepest = 70.0 + 15.0 * min(1.0, fraction)     # close-ups look down on the object as photos do
         else:
@@ -438,6 +447,11 @@ def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = Non
         if not _inside_anything(room, eye):
             break
     return eye, target, fovy
+
+
+def small_objects(room: Room) -> list[int]:
+    """Indices of the placed objects small enough for close-ups (box diagonal under `SMALL_OBJECT`)."""
+    return [i for i, p in enumerate(room.placed) if p.obj.size < SMALL_OBJECT]
 
 
 def _inside_anything(room: Room, point: np.ndarray, margin: float = 0.05) -> bool:

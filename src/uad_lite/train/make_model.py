@@ -7,8 +7,9 @@ Stages, each resumable and timed (printed, and kept in ``WORK/stages.json``):
 1. ``generate``: the procedural factory's objects (``--count`` per category), written once as GLBs;
 2. ``rooms``: rooms staged from them and rendered from several viewpoints, with part masks;
 3. ``cache``: every view once through the backbone, with its targets;
-4. ``train NAME``: a head on the cache: ``model`` (the ``rooms`` preset, every category: the shipped
-   head) and/or ``study`` (the ``rooms-study`` preset: the held-out study);
+4. ``train NAME``: a head on the cache: ``model`` (the ``rooms`` preset, every category in its training
+   rooms: the shipped head) and/or ``study`` (the ``rooms-study`` preset: the held-out study, on rooms of
+   its own that hold categories and instances out, stages ``study-rooms`` and ``study-cache``);
    ``calibrate NAME``: its map values fitted on the val rooms (:mod:`uad_lite.train.calibrate`);
 5. ``release``: the model's head as ``config.json`` + ``head.safetensors`` (into ``--release``);
 6. ``evaluate NAME``: the head exported as a bundle and scored on its rendered held-out set, beside the
@@ -29,7 +30,10 @@ from pathlib import Path
 from ..atomic import write_json
 from ..errors import ConfigError, UADError
 
-PRESETS = {"model": "rooms", "study": "rooms-study"}
+# Each head's training preset, and how its rooms split the objects. The shipped model has every category in
+# training rooms: a held-out category comes up only in the few rooms built around a held-out object.
+HEADS = {"model": ("rooms", {"novel_categories": 0.0, "novel_instances": 0.0, "heldout_rooms": 0.0}),
+         "study": ("rooms-study", {})}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,9 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         heads = [h.strip() for h in args.heads.split(",") if h.strip()]
-        unknown = [h for h in heads if h not in PRESETS]
+        unknown = [h for h in heads if h not in HEADS]
         if unknown or not heads:
-            raise ConfigError(f"--heads takes {', '.join(PRESETS)}, got {args.heads!r}")
+            raise ConfigError(f"--heads takes {', '.join(HEADS)}, got {args.heads!r}")
         run(args.work, heads, args.release, args.count, args.rooms, args.views, args.epochs, args.data_only,
             not args.no_evaluate)
     except UADError as e:
@@ -90,15 +94,20 @@ def run(work: Path, heads: list[str], release: Path | None = None, count: int = 
     reg = registry()
     source = reg.create("source", "procedural", {"count": count, "folder": str(work / "objects")})
     assets = stages.run("generate", source.assets)
-    data = work / "rooms"
-    stages.run("rooms", lambda: build_rooms(data, assets, reg.create("vlm", "parts"), RoomConfig(rooms=rooms, views=views),
-                                            surfaces=list(surface_textures())))
-    cache = work / "features"
-    stages.run("cache", lambda: room_cache(RoomDataset(data), load_config(None, "rooms"), cache))
+    folders = {}
+    for name in heads:
+        prefix = "" if name == "model" else f"{name}-"      # the model's folders keep their plain names
+        data, cache = work / f"{prefix}rooms", work / f"{prefix}features"
+        config = RoomConfig(rooms=rooms, views=views, **HEADS[name][1])
+        stages.run(f"{prefix}rooms", lambda: build_rooms(data, assets, reg.create("vlm", "parts"), config,
+                                                         surfaces=list(surface_textures())))
+        stages.run(f"{prefix}cache", lambda: room_cache(RoomDataset(data), load_config(None, "rooms"), cache))
+        folders[name] = data, cache
     if data_only:
         return
     for name in heads:
-        config = load_config(None, PRESETS[name])
+        data, cache = folders[name]
+        config = load_config(None, HEADS[name][0])
         if epochs:
             config = replace(config, epochs=epochs)
         checkpoint = work / f"{name}.pt"
