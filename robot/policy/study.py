@@ -217,11 +217,12 @@ def write_report(out_dir: Path, trials: int = 15, chart: Path | None = None, tab
     lines.append("| **mean** | instance, category, instruction | "
                  + " | ".join("–" if novel[o] is None else f"**{novel[o]:.0%}**" for o in observations) + " |")
 
-    trainings = {}
+    previous = out_dir / "results.json"     # keeps the trainings whose checkpoints another machine held
+    trainings = json.loads(previous.read_text()).get("trainings", {}) if previous.is_file() else {}
     for runs in records.values():
         for r in runs:
             path = robot_home() / "policies" / r["policy"]
-            if path.stem not in trainings and path.is_file():
+            if path.is_file():
                 s = summary(load_checkpoint(path), path)
                 trainings[path.stem] = {k: s[k] for k in ("complete", "step", "steps", "samples", "train_wall_s",
                                                           "feature_s", "bundle")}

@@ -305,6 +305,9 @@ def test_study_pools_the_trials_of_every_training_run(tiny_demos, tiny_checkpoin
     assert report["success"]["insert/pose/oracle"] == k / 4 and report["training_runs"]["insert/pose/oracle"] == 2
     # Trainings are read from the home's policies (the first run's checkpoint lies elsewhere, the second's there).
     assert set(report["trainings"]) == {"insert-oracle-seed1"} and report["trainings"]["insert-oracle-seed1"]["complete"]
+    # On a machine without that checkpoint (a fresh one), the report keeps what the last report read.
+    Path(second["checkpoint"]).unlink()
+    assert write_report(study, trials=2)["trainings"] == report["trainings"]
 
 
 def test_affordance_policy_caches_maps_and_checks_its_bundle(tiny_demos, tiny_bundle, tmp_path, monkeypatch):
