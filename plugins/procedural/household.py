@@ -870,6 +870,13 @@ def vase(rng, textures) -> Components:
     return [(body, material(rng, CERAMIC + ("glass", "terracotta"), finish="glossy", pattern_share=0.4, textures=textures))]
 
 
+def pencil_holder(rng, textures) -> Components:
+    """A desk cup for pens: a straight, narrow open cylinder (a tin, a ceramic or a wooden cup)."""
+    radius, height = u(rng, 0.03, 0.045), u(rng, 0.085, 0.12)
+    body = vessel(radius, height, u(rng, 0.002, 0.005), taper=u(rng, 0.9, 1.0))
+    return [(body, material(rng, METAL + PLASTIC + CERAMIC + WOOD, pattern_share=0.4, textures=textures))]
+
+
 def candle(rng, textures) -> Components:
     radius, height = u(rng, 0.015, 0.04), u(rng, 0.06, 0.2)
     parts = [(cylinder(radius, height, "body", sections=20), material(rng, ("white", "cream", "red", "pastel", "yellow"), finish="satin")),
@@ -1146,6 +1153,7 @@ CATEGORIES: dict[str, Category] = {
     "door": Category(door, ("handle", "door", "frame")),
     "window": Category(window, ("handle", "window", "frame")),
     "vase": Category(vase, ("inside", "rim", "body")),
+    "pencil holder": Category(pencil_holder, ("inside", "rim", "body")),
     "candle": Category(candle, ("wick", "body", "base")),
     "ball": Category(ball, ("body",)),
     "toy block": Category(toy_block, ("body",)),
