@@ -424,7 +424,7 @@ def sample_camera(room: Room, rng: np.random.Generator, anchor: int | None = Non
         placed = room.placed[anchor]
         lo, hi = placed.obj.extent()
         target = placed.position + np.array([0.0, 0.0, (hi[2] - lo[2]) * rng.uniform(0.2, 0.7)])
-        size = placed.obj.size
+        size = float(np.linalg.norm(hi - lo))
     else:
         target = np.mean([p.position for p in room.placed], 0) if room.placed else np.array([0.5, 0, room.top])
     x0, x1, y0, y1 = room.area
