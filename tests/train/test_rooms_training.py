@@ -33,7 +33,7 @@ def rooms(tmp_path_factory):
     root = tmp_path_factory.mktemp("rooms")
     assets = registry().create("source", "procedural", {"count": 3, "folder": str(root / "objects"),
                                                         "categories": "mug,bowl,cabinet,bottle,pan,knife"}).assets()
-    config = RoomConfig(rooms=8, views=2, size=(96, 128), objects=(3, 4), heldout_rooms=0.3, val_rooms=0.3,
+    config = RoomConfig(rooms=8, views=3, size=(96, 128), objects=(3, 4), heldout_rooms=0.3, val_rooms=0.3,
                         novel_categories=0.2, min_pixels=4)
     return build_rooms(root / "rooms", assets, registry().create("vlm", "parts"), config, progress=False)
 
@@ -49,7 +49,7 @@ def test_phrasings_held_out_keep_every_task_two_and_its_template():
 
 @pytest.mark.parametrize("preset", ["rooms", "rooms-study"])
 def test_room_training_end_to_end(rooms, tmp_path, preset):
-    config = replace(load_config(None, preset), epochs=2, batch_size=4, model=TINY_MODEL)
+    config = replace(load_config(None, preset), epochs=4, batch_size=4, model=TINY_MODEL)
     out = tmp_path / "ck.pt"
     ck = run(rooms.folder, out, config, backbone=tiny_backbone(), text_encoder=tiny_text_encoder(tmp_path / "t"),
              log=lambda *_: None)
