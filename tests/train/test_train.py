@@ -19,7 +19,7 @@ from uad_lite.preprocess import Preprocess
 from uad_lite.train.cache import CacheConfig, FeatureCache, ViewRef, build_cache
 from uad_lite.train.composite import Backgrounds, ObjectView, SceneComposer
 from uad_lite.train.targets import process_targets
-from uad_lite.train.trainer import PRESETS, TrainConfig, load_config, train
+from uad_lite.train.trainer import PRESETS, TrainConfig, _step_loss, load_config, noisy_text, train
 
 TINY_MODEL = ModelConfig(head=HeadConfig(in_channels=DIM, lang_dim=LANG, filters=(16, 8, 1)),
                          preprocess=Preprocess(max_side=112))
@@ -96,6 +96,37 @@ def _extract(rgb):
 
 def _embed(texts):
     return np.stack([np.random.default_rng(abs(hash(t)) % 2**32).standard_normal(LANG) for t in texts]).astype(np.float32)
+
+
+def test_the_presence_term_charges_one_bright_patch_on_an_absent_object():
+    logits = torch.full((2, 1, 24, 32), -6.0)   # the rooms' grid
+    logits[:, 0, 2, 3] = 4.0                      # one bright patch in each slot's map
+    targets = torch.zeros(2, 24, 32)
+    targets[0, 2, 3] = 1.0                        # slot 0: the part is there; slot 1: an absent object
+    batch = (None, torch.tensor([0, 0]), None, targets)
+
+    def loss(presence):
+        weights = logits.clone().requires_grad_()
+        value = _step_loss(lambda *_: weights, batch, presence=presence)
+        value.backward()
+        return float(value), weights.grad[:, 0]
+
+    plain, _ = loss(0.0)
+    charged, grad = loss(1.0)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits
+    assert plain < 0.01, "in the patch mean the bright patch on the absent object hardly counts"
+    expected = (bce(torch.tensor(4.0), torch.tensor(1.0)) + bce(torch.tensor(4.0), torch.tensor(0.0))) / 2
+    assert charged - plain == pytest.approx(float(expected), rel=1e-5)
+    assert grad[1, 2, 3] > 10 * grad[1].abs().flatten()[torch.arange(768) != 2 * 32 + 3].max(), "it pushes the maximum down"
+
+
+def test_text_noise_moves_each_embedding_by_about_its_length_and_keeps_unit_length():
+    lang = torch.nn.functional.normalize(torch.randn(64, LANG), dim=1)
+    moved = noisy_text(lang, 0.3, np.random.default_rng(0))
+    assert torch.allclose(moved.norm(dim=1), torch.ones(64), atol=1e-5)
+    cosine = (moved * lang).sum(1)
+    assert (cosine < 0.999).all() and (cosine > 0.9).all(), "near the phrasing, never on it"
+    assert not torch.allclose(moved, noisy_text(lang, 0.3, np.random.default_rng(1))), "drawn anew with each rng"
 
 
 def test_cache_build_resumes_after_a_crash(tmp_path):

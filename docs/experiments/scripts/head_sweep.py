@@ -1,11 +1,13 @@
-"""Head sweeps on a room feature cache: train a head with JSON overrides, score its peak on the cache's val and
-heldout views (patch level) and its maps on a real-photo mask dataset.
+"""Head sweeps on a room feature cache: train a head with JSON overrides, calibrate it on the cache's val views
+(the fit, its ECE and the absent objects' share below 0.2), score its peak there and on the heldout views (patch
+level), and its maps on real-photo mask datasets, by split.
 
     python docs/experiments/scripts/head_sweep.py CACHE NAME '{"epochs": 4, "kernels": [1, 1, 1]}' \
-        --photos ../shared/eval/roboafford-dev --out RUNS/sweep
+        --photos DATA/umd-i DATA/roboafford-dev --out RUNS/sweep
 
 Override keys: any TrainConfig field, "preset", "kernels"/"filters"/"normalize" (the head), "upto" (the first N
-scenes only). The backbone and its input size (and so the photos' features) are the ones the cache was built with.
+scenes only), "train_views" (train only on scenes made from these view numbers of a room, e.g. [0, 2, 3, 5]:
+no close-ups; validation keeps every view). The backbone and its input size (and so the photos' features) are the ones the cache was built with.
 Results are appended to OUT/results.jsonl; OUT/NAME.pt is reused when it exists.
 """
 import json, sys, time
@@ -54,8 +56,10 @@ def score_dev(head, text, root: Path, cache_path: Path, features: dict, fields=(
             mask = d[f"m{i}"]
             pred = upsample_bilinear(sigmoid(lg), *mask.shape)
             ph.append(metrics.peak_hit(pred, mask)); tp.append(metrics.top_precision(pred, mask)); au.append(metrics.auc(pred, mask))
+        splits = sorted({r.get("split", "all") for r in rows})
+        by_split = {k: round(float(np.mean([h for h, r in zip(ph, rows) if r.get("split", "all") == k])), 3) for k in splits}
         res[field] = {"peak": round(float(np.mean(ph)), 3), "top1": round(float(np.mean(tp)), 3), "auc": round(float(np.mean(au)), 3),
-                      "hits": [int(x > 0.5) for x in ph]}
+                      "by_split": by_split, "hits": [int(x > 0.5) for x in ph]}
     return res
 
 def score_val(head, cache, groups=("val",)):
@@ -75,11 +79,12 @@ if __name__ == "__main__":
     import argparse
     ap = argparse.ArgumentParser()
     ap.add_argument("cache"); ap.add_argument("name"); ap.add_argument("overrides", nargs="?", default="{}")
-    ap.add_argument("--photos", type=Path, required=True); ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--photos", type=Path, nargs="+", required=True); ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     cache_dir, name, overrides = args.cache, args.name, json.loads(args.overrides)
     args.out.mkdir(parents=True, exist_ok=True)
     upto = overrides.pop("upto", None)
+    train_views = overrides.pop("train_views", None)
     cfg = load_config(None, overrides.pop("preset", "rooms"))
     head = {k: overrides.pop(k) for k in ("filters", "kernels", "normalize") if k in overrides}
     head = {k: tuple(v) if isinstance(v, list) else v for k, v in head.items()}
@@ -94,20 +99,31 @@ if __name__ == "__main__":
     cfg = replace(cfg, model=model_of(cfg.model, features))
     if upto:
         cache.scenes = cache.scenes[:upto]
+    if train_views is not None:
+        for s in cache.scenes:
+            if s["split"] != "val" and int(Path(s["view"]).stem.split("_")[1]) not in train_views:
+                s["split"] = "unused"
     t = time.time()
     path = args.out / f"{name}.pt"
     if not path.exists():
-        train(cache, cfg, path, progress=False, log=lambda *a: None)
+        partial = path.with_suffix(".partial.pt")     # resumable: a killed sweep continues from its last epoch
+        train(cache, cfg, partial, resume=True, progress=False, log=lambda *a: print(name, *a, file=sys.stderr, flush=True))
+        partial.replace(path)
+    from uad_lite.train.calibrate import calibrate_checkpoint
+    fit = calibrate_checkpoint(path, cache)
     from uad_lite.nn.head import FiLMHead
     from uad_lite.nn.text import load_text_encoder
     from uad_lite.nn.model import load_checkpoint
     ck = load_checkpoint(path)
     head = FiLMHead(cfg.model.head); head.load_state_dict(ck.head_state); head.eval()
     text = load_text_encoder(**cfg.model.text_encoder)
-    out = {"name": name, "overrides": {**overrides, "upto": upto}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
+    out = {"name": name, "overrides": {**overrides, "upto": upto, "train_views": train_views}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
            "heldout_peak": score_val(head, cache, ("heldout",)) if not set(cfg.train_groups) >= {"heldout"} else None,
-           "dev": score_dev(head, text, args.photos, args.out / f"photo_features{backbone.get('layer', '')}_{cfg.model.preprocess.max_side}.npz",
-                            features), "loss": ck.meta["history"][-1]["train_loss"]}
+           "calibration": {**ck.meta["calibration"], "ece": fit["ece"], "absent_below_0.2": fit["absent_below"]["share"]},
+           "dev": {photos.name: score_dev(head, text, photos, args.out / f"photo_features_{photos.name}{backbone.get('layer', '')}"
+                                                                        f"_{cfg.model.preprocess.max_side}.npz", features)
+                   for photos in args.photos},
+           "loss": ck.meta["history"][-1]["train_loss"]}
     print(json.dumps(out))
     with open(args.out / "results.jsonl", "a") as f:
         f.write(json.dumps(out) + "\n")

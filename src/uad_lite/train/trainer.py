@@ -36,6 +36,8 @@ class TrainConfig:
     train_groups: tuple[str, ...] = ("train",)   # scene splits trained on (room caches: add "heldout")
     targets: str = "mask"         # room caches: "mask" (the part's pixels) or "similarity" (the paper's maps)
     localization: float = 0.0     # weight of the spatial cross-entropy term of the loss (see _step_loss)
+    presence: float = 0.0         # weight of the image-level term: each slot's maximum against its target's (see _step_loss)
+    text_noise: float = 0.0       # length of a random offset added to each slot's unit text embedding (see noisy_text)
     hard_negatives: int = 0       # room caches: absent-object slots added per scene each batch (see same_part_negatives)
     model: ModelConfig = field(default_factory=ModelConfig)
     cache: CacheConfig = field(default_factory=CacheConfig)
@@ -60,7 +62,7 @@ class TrainConfig:
             raise ConfigError(f"bad training config: {e}") from None
 
 
-ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0, hard_negatives=3,
+ROOMS = dict(epochs=6, batch_size=8, lr=2e-3, lr_step=3, lr_gamma=0.5, localization=1.0, presence=4.0, hard_negatives=3,
              model=ModelConfig(head=HeadConfig(kernels=(1, 1, 1), normalize="patch")),
              cache=CacheConfig(slots=10, negatives=2))
 
@@ -74,7 +76,8 @@ PRESETS = {
     # Room datasets (`uad-lite annotate rooms`): the shipped model trains on every group (every category),
     # the held-out study on training rooms only, without its held-out phrasings. Both use a pointwise head
     # (1 x 1 kernels) on per-patch normalised features and the localization term at 1.0: better on the
-    # rendered held-out views (docs/experiments/2026-training.md).
+    # rendered held-out views; the presence term at 4.0: better peaks on the dev photos and a maximum that
+    # drops for absent objects (docs/experiments/2026-training.md).
     "rooms": TrainConfig(**ROOMS, train_groups=("train", "heldout"), splits=SplitConfig(novel_instruction=0.0)),
     "rooms-study": TrainConfig(**ROOMS, train_groups=("train",), splits=SplitConfig(novel_instruction=0.15)),
 }
@@ -200,6 +203,14 @@ def cache_batch(cache: FeatureCache, scenes: np.ndarray, phrasings: list[np.ndar
     return feats, torch.from_numpy(np.asarray(b, np.int64)), lang, torch.from_numpy(maps)
 
 
+def noisy_text(lang: torch.Tensor, length: float, rng: np.random.Generator) -> torch.Tensor:
+    """Each unit text embedding moved by a random vector of `length` and scaled back to unit length, so that
+    the head answers alike for wordings near the trained phrasings, not only for those phrasings."""
+    offset = torch.from_numpy(rng.standard_normal(lang.shape).astype(np.float32))
+    moved = lang + length * offset / offset.norm(dim=1, keepdim=True)
+    return moved / moved.norm(dim=1, keepdim=True)
+
+
 class _DDPHead(torch.nn.Module):
     """Routes the stem and query through one forward call, so DDP sees every parameter used."""
 
@@ -211,10 +222,13 @@ class _DDPHead(torch.nn.Module):
         return self.head.query(self.head.stem(feats)[owner], lang)
 
 
-def _step_loss(model: torch.nn.Module, batch, localization: float = 0.0) -> torch.Tensor:
+def _step_loss(model: torch.nn.Module, batch, localization: float = 0.0, presence: float = 0.0) -> torch.Tensor:
     """BCE with logits at patch level, plus `localization` times the cross-entropy of the map's spatial
     softmax against the target normalised to a distribution (slots with a target only): BCE alone lets a
-    small part's map stay near zero everywhere, this term puts its peak on the part."""
+    small part's map stay near zero everywhere, this term puts its peak on the part. `presence` weighs the
+    BCE of each slot's largest logit against its target's largest value: in the patch mean, one bright patch
+    on an absent object (the drawer's knob asked as the pot's) costs next to nothing; here it costs as much as
+    a missed part, so the map's maximum learns to say whether the asked thing is in view."""
     feats, owner, lang, targets = batch
     logits = model(feats, owner, lang)[:, 0]
     loss = F.binary_cross_entropy_with_logits(logits, targets)
@@ -224,6 +238,8 @@ def _step_loss(model: torch.nn.Module, batch, localization: float = 0.0) -> torc
         if hit.any():
             where = targets.flatten(1)[hit] / mass[hit, None]
             loss = loss - localization * (where * F.log_softmax(logits.flatten(1)[hit], 1)).sum(1).mean()
+    if presence:
+        loss = loss + presence * F.binary_cross_entropy_with_logits(logits.flatten(1).amax(1), targets.flatten(1).amax(1))
     return loss
 
 
@@ -282,7 +298,9 @@ def train(cache: FeatureCache, config: TrainConfig, out: str | os.PathLike, resu
         for k, scenes in enumerate(bar):
             rng = np.random.default_rng([config.seed, epoch, k, ddp.rank])
             batch = cache_batch(cache, scenes, phrasings, rng, targets, negatives)
-            loss = _step_loss(model, batch, config.localization)
+            if config.text_noise:
+                batch = (*batch[:2], noisy_text(batch[2], config.text_noise, rng), batch[3])
+            loss = _step_loss(model, batch, config.localization, config.presence)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
