@@ -56,8 +56,8 @@ def score_dev(head, text, root: Path, cache_path: Path, features: dict, fields=(
             mask = d[f"m{i}"]
             pred = upsample_bilinear(sigmoid(lg), *mask.shape)
             ph.append(metrics.peak_hit(pred, mask)); tp.append(metrics.top_precision(pred, mask)); au.append(metrics.auc(pred, mask))
-        splits = sorted({r.get("split", "all") for r in rows})
-        by_split = {k: round(float(np.mean([h for h, r in zip(ph, rows) if r.get("split", "all") == k])), 3) for k in splits}
+        split_of = [r.get("split", "all") for r in rows]
+        by_split = {k: round(float(np.mean([h for h, s in zip(ph, split_of) if s == k])), 3) for k in sorted(set(split_of))}
         res[field] = {"peak": round(float(np.mean(ph)), 3), "top1": round(float(np.mean(tp)), 3), "auc": round(float(np.mean(au)), 3),
                       "by_split": by_split, "hits": [int(x > 0.5) for x in ph]}
     return res
@@ -109,6 +109,7 @@ if __name__ == "__main__":
         partial = path.with_suffix(".partial.pt")     # resumable: a killed sweep continues from its last epoch
         train(cache, cfg, partial, resume=True, progress=False, log=lambda *a: print(name, *a, file=sys.stderr, flush=True))
         partial.replace(path)
+    train_s = round(time.time() - t)
     from uad_lite.train.calibrate import calibrate_checkpoint
     fit = calibrate_checkpoint(path, cache)
     from uad_lite.nn.head import FiLMHead
@@ -117,7 +118,7 @@ if __name__ == "__main__":
     ck = load_checkpoint(path)
     head = FiLMHead(cfg.model.head); head.load_state_dict(ck.head_state); head.eval()
     text = load_text_encoder(**cfg.model.text_encoder)
-    out = {"name": name, "overrides": {**overrides, "upto": upto, "train_views": train_views}, "train_s": round(time.time() - t), "val_peak": score_val(head, cache),
+    out = {"name": name, "overrides": {**overrides, "upto": upto, "train_views": train_views}, "train_s": train_s, "val_peak": score_val(head, cache),
            "heldout_peak": score_val(head, cache, ("heldout",)) if not set(cfg.train_groups) >= {"heldout"} else None,
            "calibration": {**ck.meta["calibration"], "ece": fit["ece"], "absent_below_0.2": fit["absent_below"]["share"]},
            "dev": {photos.name: score_dev(head, text, photos, args.out / f"photo_features_{photos.name}{backbone.get('layer', '')}"
